@@ -1,0 +1,13 @@
+//! Shared foundations of fusenav: SE(3) poses, pinhole projection of LiDAR
+//! points into images, and atomic file output.
+//!
+//! Frames follow `SPEC.md` section 1: the ego frame is the Velodyne frame
+//! (x forward, y left, z up, metres). Transforms are named `a_from_b`, so that
+//! `p_in_a = a_from_b * p_in_b` reads true.
+
+pub mod atomic;
+pub mod projection;
+pub mod se3;
+
+pub use projection::{ImageSize, ProjectedPoint, Projection};
+pub use se3::Pose;

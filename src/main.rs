@@ -1,0 +1,77 @@
+//! The `fusenav` command line: thin wrappers over the library crates.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod commands;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "fusenav",
+    version,
+    about = "Camera + LiDAR fusion for robot perception and navigation"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run the whole experiment on data that needs no download (today: the
+    /// real KITTI fixtures; later stages are listed as not built yet).
+    Demo {
+        /// KITTI fixtures folder (default: $FUSENAV_KITTI, else ../shared/kitti).
+        #[arg(long)]
+        kitti: Option<PathBuf>,
+    },
+    /// Detect the KITTI layout at PATH and report sequences, frames, image
+    /// sizes, points per scan, calibration and the projection share.
+    Inspect {
+        path: PathBuf,
+        /// Read at most this many scans per sequence, spread evenly.
+        #[arg(long, default_value_t = 20)]
+        scans: usize,
+    },
+    /// Convert a raw drive (DATE/DATE_drive_XXXX_sync) to the odometry layout.
+    Convert {
+        /// The raw drive folder; its calibration is read from the folder above.
+        drive: PathBuf,
+        /// Odometry root to write: OUT/sequences/ID and OUT/poses/ID.txt.
+        out: PathBuf,
+        /// Sequence number to write it as.
+        #[arg(long, default_value = "00")]
+        sequence: String,
+        /// Replace an existing sequence of that number.
+        #[arg(long)]
+        overwrite: bool,
+    },
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Demo { kitti } => commands::demo::run(kitti),
+        Command::Inspect { path, scans } => commands::inspect::run(&path, scans),
+        Command::Convert {
+            drive,
+            out,
+            sequence,
+            overwrite,
+        } => commands::convert::run(&drive, &out, &sequence, overwrite),
+    }
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err}");
+            for cause in err.chain().skip(1) {
+                eprintln!("  caused by: {cause}");
+            }
+            ExitCode::FAILURE
+        }
+    }
+}
