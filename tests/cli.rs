@@ -1,0 +1,103 @@
+//! The `fusenav` binary end to end: real fixtures in, reports out; broken
+//! input gives exit code 1 and an error naming the file, never a panic.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn fixtures() -> PathBuf {
+    fusenav_kitti::fixtures::kitti_fixtures().unwrap_or_else(|msg| panic!("{msg}"))
+}
+
+fn fusenav(args: &[&std::ffi::OsStr]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_fusenav"))
+        .args(args)
+        .output()
+        .expect("the fusenav binary runs")
+}
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+/// A writable two-frame copy of the raw fixture drive.
+fn small_raw_copy(dir: &Path) -> PathBuf {
+    let src = fixtures().join("raw/2011_09_26");
+    let date = dir.join("2011_09_26");
+    let drive = date.join("2011_09_26_drive_unknown_sync");
+    for name in ["calib_cam_to_cam.txt", "calib_velo_to_cam.txt"] {
+        fs::create_dir_all(&date).unwrap();
+        fs::copy(src.join(name), date.join(name)).unwrap();
+    }
+    for (sub, ext) in [("image_02/data", "png"), ("velodyne_points/data", "bin")] {
+        fs::create_dir_all(drive.join(sub)).unwrap();
+        for i in 0..2 {
+            let name = format!("{i:010}.{ext}");
+            let from = src
+                .join("2011_09_26_drive_unknown_sync")
+                .join(sub)
+                .join(&name);
+            fs::copy(from, drive.join(sub).join(&name)).unwrap();
+        }
+    }
+    drive
+}
+
+#[test]
+fn inspect_reports_the_raw_fixture() {
+    let out = fusenav(&["inspect".as_ref(), fixtures().join("raw").as_os_str()]);
+    let stdout = text(&out.stdout);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(
+        stdout.contains("raw sequence 2011_09_26_drive_unknown_sync: 20 frames"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("1242x375"), "{stdout}");
+    assert!(
+        stdout.contains("of those within 35 deg azimuth: 99.9"),
+        "{stdout}"
+    );
+    assert!(
+        text(&out.stderr).contains("10 Hz"),
+        "the assumed rate is said once"
+    );
+}
+
+#[test]
+fn broken_input_fails_cleanly_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let drive = small_raw_copy(dir.path());
+    let scan = drive.join("velodyne_points/data/0000000001.bin");
+    let bytes = fs::read(&scan).unwrap();
+    fs::write(&scan, &bytes[..bytes.len() - 3]).unwrap();
+    let out = fusenav(&["inspect".as_ref(), drive.as_os_str()]);
+    let stderr = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("0000000001.bin: scan of"), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+
+    let out = fusenav(&["inspect".as_ref(), dir.path().join("nowhere").as_os_str()]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stderr).contains("nowhere: no such folder"));
+}
+
+#[test]
+fn convert_then_inspect() {
+    let dir = tempfile::tempdir().unwrap();
+    let drive = small_raw_copy(dir.path());
+    let root = dir.path().join("odometry");
+    let out = fusenav(&[
+        "convert".as_ref(),
+        drive.as_os_str(),
+        root.as_os_str(),
+        "--sequence".as_ref(),
+        "07".as_ref(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let out = fusenav(&["inspect".as_ref(), root.as_os_str()]);
+    let stdout = text(&out.stdout);
+    assert!(
+        stdout.contains("odometry sequence 07: 2 frames"),
+        "{stdout}"
+    );
+}
