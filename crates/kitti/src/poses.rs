@@ -6,11 +6,38 @@ use std::io::Write;
 use std::path::Path;
 
 use fusenav_core::se3::{pose_from_rows, pose_to_rows, Pose};
+use nalgebra::Matrix4;
 
 use crate::calib::format_sci;
 use crate::error::{parse_number, read_text, KittiError, Result};
 
+/// Parses a poses file into rigid poses (rotations projected onto SO(3)).
 pub fn parse_poses(path: &Path, text: &str) -> Result<Vec<Pose>> {
+    Ok(parse_pose_rows(path, text)?
+        .iter()
+        .map(pose_from_rows)
+        .collect())
+}
+
+/// Parses a poses file into the 4x4 matrices exactly as printed, without
+/// re-orthonormalising: the KITTI devkit evaluates these, and its rotation
+/// errors depend on the printed digits.
+pub fn parse_pose_matrices(path: &Path, text: &str) -> Result<Vec<Matrix4<f64>>> {
+    Ok(parse_pose_rows(path, text)?
+        .iter()
+        .map(|rows| {
+            let mut m = Matrix4::identity();
+            for r in 0..3 {
+                for c in 0..4 {
+                    m[(r, c)] = rows[r * 4 + c];
+                }
+            }
+            m
+        })
+        .collect())
+}
+
+fn parse_pose_rows(path: &Path, text: &str) -> Result<Vec<[f64; 12]>> {
     let mut poses = Vec::new();
     for (i, line) in text.lines().enumerate() {
         if line.trim().is_empty() {
@@ -28,13 +55,17 @@ pub fn parse_poses(path: &Path, text: &str) -> Result<Vec<Pose>> {
                     line: i + 1,
                     found: v.len(),
                 })?;
-        poses.push(pose_from_rows(&rows));
+        poses.push(rows);
     }
     Ok(poses)
 }
 
 pub fn read_poses(path: &Path) -> Result<Vec<Pose>> {
     parse_poses(path, &read_text(path)?)
+}
+
+pub fn read_pose_matrices(path: &Path) -> Result<Vec<Matrix4<f64>>> {
+    parse_pose_matrices(path, &read_text(path)?)
 }
 
 /// The text of a poses file, numbers as KITTI prints them.
