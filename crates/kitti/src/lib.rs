@@ -12,6 +12,7 @@ pub mod inspect;
 pub mod oxts;
 pub mod poses;
 pub mod sequence;
+pub mod sidecar;
 pub mod times;
 pub mod velodyne;
 

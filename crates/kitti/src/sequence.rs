@@ -22,7 +22,7 @@ use crate::error::{KittiError, Result};
 use crate::image::{image_size, read_image};
 use crate::oxts::{imu_poses, read_oxts};
 use crate::poses::read_poses;
-use crate::times::{read_raw_timestamps, read_times, Timestamps};
+use crate::times::{read_raw_timestamps, read_times, TimeCheck, Timestamps};
 use crate::velodyne::{read_scan, Scan};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -209,11 +209,16 @@ const DISCOVER_DEPTH: usize = 3;
 /// sequence or drive, or a folder holding several of those (up to
 /// [`DISCOVER_DEPTH`] levels down).
 pub fn discover(path: &Path) -> Result<Vec<Sequence>> {
+    discover_with(path, TimeCheck::Strict)
+}
+
+/// [`discover`], checking timestamps as `check` says.
+pub fn discover_with(path: &Path, check: TimeCheck) -> Result<Vec<Sequence>> {
     if !path.is_dir() {
         return Err(KittiError::layout(path, "no such folder"));
     }
     let mut sequences = Vec::new();
-    discover_into(path, DISCOVER_DEPTH, &mut sequences)?;
+    discover_into(path, DISCOVER_DEPTH, check, &mut sequences)?;
     if sequences.is_empty() {
         Err(KittiError::layout(
             path,
@@ -224,37 +229,42 @@ pub fn discover(path: &Path) -> Result<Vec<Sequence>> {
     }
 }
 
-fn discover_into(path: &Path, depth: usize, out: &mut Vec<Sequence>) -> Result<()> {
-    if let Some(found) = discover_here(path)? {
+fn discover_into(
+    path: &Path,
+    depth: usize,
+    check: TimeCheck,
+    out: &mut Vec<Sequence>,
+) -> Result<()> {
+    if let Some(found) = discover_here(path, check)? {
         out.extend(found);
     } else if depth > 0 {
         for child in sorted_dirs(path)? {
-            discover_into(&child, depth - 1, out)?;
+            discover_into(&child, depth - 1, check, out)?;
         }
     }
     Ok(())
 }
 
-fn discover_here(path: &Path) -> Result<Option<Vec<Sequence>>> {
+fn discover_here(path: &Path, check: TimeCheck) -> Result<Option<Vec<Sequence>>> {
     if path.join("sequences").is_dir() {
         let mut out = Vec::new();
         for dir in sorted_dirs(&path.join("sequences"))? {
-            out.push(open_odometry_sequence(&dir)?);
+            out.push(open_odometry_sequence_with(&dir, check)?);
         }
         return Ok(Some(out));
     }
     if is_odometry_sequence(path) {
-        return Ok(Some(vec![open_odometry_sequence(path)?]));
+        return Ok(Some(vec![open_odometry_sequence_with(path, check)?]));
     }
     if path.join("calib_cam_to_cam.txt").is_file() {
         let mut out = Vec::new();
         for dir in sorted_dirs(path)?.into_iter().filter(|d| is_raw_drive(d)) {
-            out.push(open_raw_drive(&dir)?);
+            out.push(open_raw_drive_with(&dir, check)?);
         }
         return Ok(Some(out));
     }
     if is_raw_drive(path) {
-        return Ok(Some(vec![open_raw_drive(path)?]));
+        return Ok(Some(vec![open_raw_drive_with(path, check)?]));
     }
     if is_object_split(path) {
         return Ok(Some(vec![open_object_split(path)?]));
@@ -334,6 +344,10 @@ fn is_odometry_sequence(path: &Path) -> bool {
 
 /// Opens `sequences/NN`; its poses are looked for at `../../poses/NN.txt`.
 pub fn open_odometry_sequence(dir: &Path) -> Result<Sequence> {
+    open_odometry_sequence_with(dir, TimeCheck::Strict)
+}
+
+pub fn open_odometry_sequence_with(dir: &Path, check: TimeCheck) -> Result<Sequence> {
     let name = dir
         .file_name()
         .and_then(|n| n.to_str())
@@ -343,7 +357,7 @@ pub fn open_odometry_sequence(dir: &Path) -> Result<Sequence> {
     let images = numbered_files(&dir.join("image_2"), "png")?;
     let times_path = dir.join("times.txt");
     let times = if times_path.is_file() {
-        let times = read_times(&times_path)?;
+        let times = read_times(&times_path, check)?;
         let files = frame_count(&[&scans, &images]);
         if files > times.secs.len() {
             return Err(KittiError::TimeCount {
@@ -408,6 +422,10 @@ fn is_raw_drive(path: &Path) -> bool {
 
 /// Opens a raw drive folder; its calibration is in the parent (date) folder.
 pub fn open_raw_drive(dir: &Path) -> Result<Sequence> {
+    open_raw_drive_with(dir, TimeCheck::Strict)
+}
+
+pub fn open_raw_drive_with(dir: &Path, check: TimeCheck) -> Result<Sequence> {
     let name = dir
         .file_name()
         .and_then(|n| n.to_str())
@@ -428,7 +446,7 @@ pub fn open_raw_drive(dir: &Path) -> Result<Sequence> {
         .find(|p| p.is_file())
     {
         Some(path) => {
-            let times = read_raw_timestamps(&path)?;
+            let times = read_raw_timestamps(&path, check)?;
             if times.secs.len() < n {
                 return Err(KittiError::TimeCount {
                     path,

@@ -18,11 +18,23 @@ pub enum TimeSource {
     Assumed,
 }
 
+/// What to do with timestamps that do not increase.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TimeCheck {
+    /// An error naming the line (datasets for training and evaluation).
+    Strict,
+    /// Keep them and list the frames (a robot's stream: report and go on).
+    Lenient,
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct Timestamps {
     /// Seconds since the sequence's first frame.
     pub secs: Vec<f64>,
     pub source: TimeSource,
+    /// Frames whose timestamp is not after the previous one's (only with
+    /// [`TimeCheck::Lenient`]; a strict read fails instead).
+    pub non_increasing: Vec<usize>,
 }
 
 impl Timestamps {
@@ -30,26 +42,45 @@ impl Timestamps {
         Self {
             secs: (0..frames).map(|i| i as f64 / ASSUMED_RATE_HZ).collect(),
             source: TimeSource::Assumed,
+            non_increasing: Vec::new(),
         }
     }
 }
 
-fn check_increasing(path: &Path, secs: &[f64], lines: &[usize]) -> Result<()> {
+fn check_increasing(
+    path: &Path,
+    secs: Vec<f64>,
+    lines: &[usize],
+    check: TimeCheck,
+) -> Result<Timestamps> {
+    let mut non_increasing = Vec::new();
     for i in 1..secs.len() {
         if secs[i] <= secs[i - 1] {
-            return Err(KittiError::TimesNotMonotonic {
-                path: path.to_path_buf(),
-                line: lines[i],
-                previous: secs[i - 1],
-                value: secs[i],
-            });
+            if check == TimeCheck::Strict {
+                return Err(KittiError::TimesNotMonotonic {
+                    path: path.to_path_buf(),
+                    line: lines[i],
+                    previous: secs[i - 1],
+                    value: secs[i],
+                });
+            }
+            non_increasing.push(i);
         }
     }
-    Ok(())
+    Ok(Timestamps {
+        secs,
+        source: TimeSource::File,
+        non_increasing,
+    })
 }
 
 /// Parses odometry `times.txt`; timestamps must strictly increase.
 pub fn parse_times(path: &Path, text: &str) -> Result<Timestamps> {
+    parse_times_with(path, text, TimeCheck::Strict)
+}
+
+/// Parses odometry `times.txt`, checking the order as `check` says.
+pub fn parse_times_with(path: &Path, text: &str, check: TimeCheck) -> Result<Timestamps> {
     let mut secs = Vec::new();
     let mut lines = Vec::new();
     for (i, line) in text.lines().enumerate() {
@@ -60,15 +91,15 @@ pub fn parse_times(path: &Path, text: &str) -> Result<Timestamps> {
         secs.push(parse_number(path, i + 1, token)?);
         lines.push(i + 1);
     }
-    check_increasing(path, &secs, &lines)?;
-    Ok(Timestamps {
-        secs,
-        source: TimeSource::File,
-    })
+    check_increasing(path, secs, &lines, check)
 }
 
 /// Parses a raw drive's `timestamps.txt` into seconds since its first line.
 pub fn parse_raw_timestamps(path: &Path, text: &str) -> Result<Timestamps> {
+    parse_raw_timestamps_with(path, text, TimeCheck::Strict)
+}
+
+pub fn parse_raw_timestamps_with(path: &Path, text: &str, check: TimeCheck) -> Result<Timestamps> {
     let mut stamps: Vec<NaiveDateTime> = Vec::new();
     let mut lines = Vec::new();
     for (i, line) in text.lines().enumerate() {
@@ -96,19 +127,15 @@ pub fn parse_raw_timestamps(path: &Path, text: &str) -> Result<Timestamps> {
             .collect(),
         None => Vec::new(),
     };
-    check_increasing(path, &secs, &lines)?;
-    Ok(Timestamps {
-        secs,
-        source: TimeSource::File,
-    })
+    check_increasing(path, secs, &lines, check)
 }
 
-pub fn read_times(path: &Path) -> Result<Timestamps> {
-    parse_times(path, &read_text(path)?)
+pub fn read_times(path: &Path, check: TimeCheck) -> Result<Timestamps> {
+    parse_times_with(path, &read_text(path)?, check)
 }
 
-pub fn read_raw_timestamps(path: &Path) -> Result<Timestamps> {
-    parse_raw_timestamps(path, &read_text(path)?)
+pub fn read_raw_timestamps(path: &Path, check: TimeCheck) -> Result<Timestamps> {
+    parse_raw_timestamps_with(path, &read_text(path)?, check)
 }
 
 #[cfg(test)]
@@ -131,6 +158,18 @@ mod tests {
             err.to_string(),
             "times.txt:3: timestamp 0.05 s does not increase (previous 0.1 s)"
         );
+    }
+
+    #[test]
+    fn lenient_reading_lists_repeated_and_backward_stamps() {
+        let t = parse_times_with(
+            Path::new("times.txt"),
+            "0.0\n0.1\n0.1\n0.05\n0.3\n",
+            TimeCheck::Lenient,
+        )
+        .unwrap();
+        assert_eq!(t.non_increasing, vec![2, 3]);
+        assert_eq!(t.secs.len(), 5);
     }
 
     #[test]

@@ -36,6 +36,13 @@ impl BevIou {
         }
     }
 
+    pub fn merge(&mut self, other: &BevIou) {
+        for k in 0..3 {
+            self.intersection[k] += other.intersection[k];
+            self.union[k] += other.union[k];
+        }
+    }
+
     pub fn summary(&self) -> BevIouSummary {
         let iou = |k: usize| {
             (self.union[k] > 0).then(|| self.intersection[k] as f64 / self.union[k] as f64)

@@ -1,0 +1,283 @@
+//! The paper's augmentations (random horizontal flip, brightness-contrast,
+//! point cloud rotation about z, scaling, jitter, dropout), applied to a
+//! sample so that inputs and targets stay consistent: a flip mirrors the
+//! image, negates y of points, waypoints, goal and motion and swaps left and
+//! right; a rotation or scaling of the points moves the targets and the BEV
+//! grid with them, and each frame's projection is updated so that points
+//! still land on the pixels that show them.
+
+use fusenav_core::Projection;
+use fusenav_kitti::sidecar::{BevClass, BevGrid, BEV_COLS, BEV_ROWS};
+use fusenav_kitti::Observation;
+use image::RgbImage;
+use nalgebra::{Matrix3, Matrix4, Vector3};
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::sample::SampleData;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AugmentConfig {
+    pub flip_prob: f64,
+    pub brightness_contrast_prob: f64,
+    /// Brightness shifts by up to this share of full scale.
+    pub max_brightness_delta: f32,
+    /// Contrast scales by a factor within 1 +- this.
+    pub max_contrast_delta: f32,
+    pub rotate_prob: f64,
+    pub max_rotation_deg: f64,
+    pub scale_prob: f64,
+    /// Points scale by a factor within 1 +- this.
+    pub max_scale_delta: f64,
+    pub jitter_prob: f64,
+    pub jitter_sigma_m: f32,
+    pub dropout_prob: f64,
+    /// Up to this share of the points is dropped.
+    pub max_dropout: f64,
+}
+
+impl Default for AugmentConfig {
+    fn default() -> Self {
+        Self {
+            flip_prob: 0.5,
+            brightness_contrast_prob: 0.5,
+            max_brightness_delta: 0.2,
+            max_contrast_delta: 0.2,
+            rotate_prob: 0.5,
+            max_rotation_deg: 5.0,
+            scale_prob: 0.5,
+            max_scale_delta: 0.05,
+            jitter_prob: 0.5,
+            jitter_sigma_m: 0.01,
+            dropout_prob: 0.5,
+            max_dropout: 0.2,
+        }
+    }
+}
+
+impl AugmentConfig {
+    /// No augmentation at all (evaluation).
+    pub fn none() -> Self {
+        Self {
+            flip_prob: 0.0,
+            brightness_contrast_prob: 0.0,
+            rotate_prob: 0.0,
+            scale_prob: 0.0,
+            jitter_prob: 0.0,
+            dropout_prob: 0.0,
+            ..Self::default()
+        }
+    }
+}
+
+/// Applies each augmentation with its probability.
+pub fn augment(sample: &mut SampleData, config: &AugmentConfig, rng: &mut impl Rng) {
+    if rng.random_bool(config.flip_prob.clamp(0.0, 1.0)) {
+        flip(sample);
+    }
+    if rng.random_bool(config.brightness_contrast_prob.clamp(0.0, 1.0)) {
+        let b = rng.random_range(-1.0..=1.0) * config.max_brightness_delta;
+        let c = 1.0 + rng.random_range(-1.0..=1.0) * config.max_contrast_delta;
+        for frame in &mut sample.history {
+            if let Observation::Present(image) = &mut frame.image {
+                brightness_contrast(image, b, c);
+            }
+        }
+    }
+    if rng.random_bool(config.rotate_prob.clamp(0.0, 1.0)) {
+        let angle = rng.random_range(-1.0..=1.0) * config.max_rotation_deg.to_radians();
+        rotate_about_z(sample, angle);
+    }
+    if rng.random_bool(config.scale_prob.clamp(0.0, 1.0)) {
+        scale(
+            sample,
+            1.0 + rng.random_range(-1.0..=1.0) * config.max_scale_delta,
+        );
+    }
+    if rng.random_bool(config.jitter_prob.clamp(0.0, 1.0)) {
+        for scan in sample
+            .history
+            .iter_mut()
+            .filter_map(|f| scan_mut(&mut f.scan))
+        {
+            for p in &mut scan.points {
+                p.x += config.jitter_sigma_m * gaussian(rng);
+                p.y += config.jitter_sigma_m * gaussian(rng);
+                p.z += config.jitter_sigma_m * gaussian(rng);
+            }
+        }
+    }
+    if rng.random_bool(config.dropout_prob.clamp(0.0, 1.0)) {
+        let keep = 1.0 - rng.random_range(0.0..=config.max_dropout.clamp(0.0, 1.0));
+        for scan in sample
+            .history
+            .iter_mut()
+            .filter_map(|f| scan_mut(&mut f.scan))
+        {
+            scan.points.retain(|_| rng.random_bool(keep));
+        }
+    }
+}
+
+fn scan_mut(scan: &mut Observation<fusenav_kitti::Scan>) -> Option<&mut fusenav_kitti::Scan> {
+    match scan {
+        Observation::Present(s) => Some(s),
+        _ => None,
+    }
+}
+
+/// A standard normal sample (Box-Muller).
+fn gaussian(rng: &mut impl Rng) -> f32 {
+    let u1: f32 = rng.random_range(f32::EPSILON..1.0);
+    let u2: f32 = rng.random();
+    (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
+}
+
+/// The mirror image about the ego x-z plane.
+pub fn flip(sample: &mut SampleData) {
+    for frame in &mut sample.history {
+        let width = match &mut frame.image {
+            Observation::Present(image) => {
+                image::imageops::flip_horizontal_in_place(image);
+                Some(image.width())
+            }
+            _ => frame.projection.map(|p| p.size.width),
+        };
+        if let Some(scan) = scan_mut(&mut frame.scan) {
+            for p in &mut scan.points {
+                p.y = -p.y;
+            }
+        }
+        if let (Some(projection), Some(width)) = (&mut frame.projection, width) {
+            // u' = W - 1 - u in the pixel-centre convention, of the point (x, -y, z).
+            let mirror_pixels = Matrix3::new(
+                -1.0,
+                0.0,
+                f64::from(width) - 1.0,
+                0.0,
+                1.0,
+                0.0,
+                0.0,
+                0.0,
+                1.0,
+            );
+            let mirror_points =
+                Matrix4::from_diagonal(&nalgebra::Vector4::new(1.0, -1.0, 1.0, 1.0));
+            projection.pixel_from_velo = mirror_pixels * projection.pixel_from_velo * mirror_points;
+        }
+    }
+    let t = &mut sample.targets;
+    for w in &mut t.waypoints {
+        w[1] = -w[1];
+    }
+    t.goal[1] = -t.goal[1];
+    mirror_motion(&mut t.relative_pose);
+    t.command = t.command.mirrored();
+    sample.past_motion.iter_mut().for_each(mirror_motion);
+    let old = sample.bev.clone();
+    for row in 0..BEV_ROWS {
+        for col in 0..BEV_COLS {
+            sample.bev.set(row, col, old.get(row, BEV_COLS - 1 - col));
+        }
+    }
+}
+
+pub fn brightness_contrast(image: &mut RgbImage, brightness: f32, contrast: f32) {
+    let n = (image.width() * image.height()).max(1) as f32;
+    let mean = image.as_raw().iter().map(|&v| f32::from(v)).sum::<f32>() / (3.0 * n);
+    for v in image.iter_mut() {
+        let x = (f32::from(*v) - mean) * contrast + mean + brightness * 255.0;
+        *v = x.round().clamp(0.0, 255.0) as u8;
+    }
+}
+
+/// Applies the linear map `m` (a rotation about z, a uniform scaling) to the
+/// points of every frame, to the targets and to the BEV grid.
+fn transform_points(sample: &mut SampleData, m: Matrix3<f64>) {
+    let Some(inverse) = m.try_inverse() else {
+        return;
+    };
+    let mf = m.cast::<f32>();
+    for frame in &mut sample.history {
+        if let Some(scan) = scan_mut(&mut frame.scan) {
+            for p in &mut scan.points {
+                let q = mf * Vector3::new(p.x, p.y, p.z);
+                (p.x, p.y, p.z) = (q.x, q.y, q.z);
+            }
+        }
+        if let Some(projection) = &mut frame.projection {
+            let mut h = Matrix4::identity();
+            h.fixed_view_mut::<3, 3>(0, 0).copy_from(&inverse);
+            *projection = Projection::new(projection.pixel_from_velo * h, projection.size);
+        }
+    }
+    let map2 = |v: [f32; 2]| {
+        let q = mf * Vector3::new(v[0], v[1], 0.0);
+        [q.x, q.y]
+    };
+    let t = &mut sample.targets;
+    for w in &mut t.waypoints {
+        *w = map2(*w);
+    }
+    t.goal = map2(t.goal);
+    transform_motion(&mf, &mut t.relative_pose);
+    for motion in &mut sample.past_motion {
+        transform_motion(&mf, motion);
+    }
+    sample.bev = resample_bev(&sample.bev, &inverse);
+}
+
+/// A motion (translation, rotation vector) seen in a mirror: reflection by
+/// diag(1, -1, 1) flips y of translations; rotation vectors, being axial,
+/// become (-rx, ry, -rz).
+fn mirror_motion(r: &mut [f32; 6]) {
+    r[1] = -r[1];
+    r[3] = -r[3];
+    r[5] = -r[5];
+}
+
+/// A motion seen through the linear map `m` (a rotation about z, a uniform
+/// scaling): the translation maps by m; conjugating a rotation by a rotation
+/// turns its axis by it, and a scaling leaves it alone, so the axis maps by m
+/// divided by m's scale.
+fn transform_motion(m: &Matrix3<f32>, r: &mut [f32; 6]) {
+    let translation = m * Vector3::new(r[0], r[1], r[2]);
+    let scale = m.determinant().abs().cbrt().max(f32::EPSILON);
+    let axis = m * Vector3::new(r[3], r[4], r[5]) / scale;
+    *r = [
+        translation.x,
+        translation.y,
+        translation.z,
+        axis.x,
+        axis.y,
+        axis.z,
+    ];
+}
+
+/// The grid seen after the points moved by m: each cell takes the class of
+/// the old cell under `inverse` of its centre.
+fn resample_bev(grid: &BevGrid, inverse: &Matrix3<f64>) -> BevGrid {
+    let mut out = BevGrid::default();
+    for row in 0..BEV_ROWS {
+        for col in 0..BEV_COLS {
+            let (x, y) = BevGrid::cell_center_m(row, col);
+            let q = inverse * Vector3::new(f64::from(x), f64::from(y), 0.0);
+            let class = BevGrid::cell_of(q.x as f32, q.y as f32)
+                .map_or(BevClass::Free, |(r, c)| grid.get(r, c));
+            out.set(row, col, class);
+        }
+    }
+    out
+}
+
+pub fn rotate_about_z(sample: &mut SampleData, angle: f64) {
+    transform_points(
+        sample,
+        *nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), angle).matrix(),
+    );
+}
+
+pub fn scale(sample: &mut SampleData, factor: f64) {
+    transform_points(sample, Matrix3::identity() * factor);
+}

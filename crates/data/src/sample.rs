@@ -1,0 +1,234 @@
+//! A sample: the T history frames of frame t (decoded, with their
+//! projections), its targets, its BEV ground truth and its scenario tags.
+
+use std::path::Path;
+
+use fusenav_core::{Pose, Projection};
+use fusenav_kitti::dataset::{DatasetConfig, DatasetIndex, Part, Sample, WindowConfig};
+use fusenav_kitti::sequence::{colour_projection, Sequence};
+use fusenav_kitti::sidecar::{self, BevGrid, FrameRecord};
+use fusenav_kitti::{KittiError, Observation, Scan};
+use image::RgbImage;
+
+use crate::bev::{occupancy_from_scans, BEV_FRAMES_AROUND};
+use crate::targets::{relative_pose_vector, targets_at, Targets, HORIZON};
+
+/// One decoded frame of a sample's history.
+#[derive(Clone, Debug)]
+pub struct FrameData {
+    pub index: usize,
+    pub stamp_secs: f64,
+    pub image: Observation<RgbImage>,
+    pub scan: Observation<Scan>,
+    /// Velodyne -> pixels of `image` at its stored size; augmentations keep
+    /// it consistent with the image and the points.
+    pub projection: Option<Projection>,
+}
+
+#[derive(Clone, Debug)]
+pub struct SampleData {
+    pub sequence: String,
+    pub frame: usize,
+    /// Frames t-T+1..=t, oldest first.
+    pub history: Vec<FrameData>,
+    pub targets: Targets,
+    pub bev: BevGrid,
+    /// The generator's scenario tags of frame t, where the data has them.
+    pub tags: Option<FrameRecord>,
+    /// Ground-truth motion dT_k of each history frame k (zeros for frame 0).
+    /// Never a network input: the constant-velocity baseline of the
+    /// evaluation extrapolates it.
+    pub past_motion: Vec<[f32; 6]>,
+}
+
+impl SampleData {
+    pub fn current(&self) -> &FrameData {
+        &self.history[self.history.len() - 1]
+    }
+}
+
+struct SequenceData {
+    sequence: Sequence,
+    ego_poses: Vec<Pose>,
+    tags: Option<Vec<FrameRecord>>,
+    has_bev: bool,
+}
+
+/// The samples of one part of a split, ready to load.
+pub struct SampleSet {
+    part: Part,
+    window: WindowConfig,
+    sequences: Vec<SequenceData>,
+    samples: Vec<Sample>,
+}
+
+impl SampleSet {
+    /// Opens `config`'s sequences of `part` (poses and calibration required).
+    pub fn open(config: &DatasetConfig, part: Part) -> Result<Self, KittiError> {
+        let window = WindowConfig {
+            horizon: config.window.horizon.max(HORIZON),
+            ..config.window
+        };
+        let index = DatasetIndex::open(
+            &DatasetConfig {
+                window,
+                ..config.clone()
+            },
+            part,
+        )?;
+        Self::from_index(index, window)
+    }
+
+    pub fn from_index(index: DatasetIndex, window: WindowConfig) -> Result<Self, KittiError> {
+        let mut sequences = Vec::with_capacity(index.sequences.len());
+        for sequence in index.sequences {
+            let ego_poses = sequence.velo_poses().ok_or_else(|| {
+                KittiError::layout(&sequence.root, "needs poses and a calibration")
+            })?;
+            let frames_path = sidecar::frames_path(&sequence.root);
+            let tags = if frames_path.is_file() {
+                let tags = sidecar::read_frames(&frames_path)?;
+                if tags.len() != sequence.len() {
+                    return Err(KittiError::layout(
+                        &frames_path,
+                        format!("{} frame records for {} frames", tags.len(), sequence.len()),
+                    ));
+                }
+                Some(tags)
+            } else {
+                None
+            };
+            let has_bev = sidecar::bev_path(&sequence.root, 0).is_file();
+            sequences.push(SequenceData {
+                sequence,
+                ego_poses,
+                tags,
+                has_bev,
+            });
+        }
+        Ok(Self {
+            part: index.part,
+            window,
+            sequences,
+            samples: index.samples,
+        })
+    }
+
+    pub fn part(&self) -> Part {
+        self.part
+    }
+
+    pub fn len(&self) -> usize {
+        self.samples.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.samples.is_empty()
+    }
+
+    pub fn samples(&self) -> &[Sample] {
+        &self.samples
+    }
+
+    pub fn sequence(&self, sample: &Sample) -> &Sequence {
+        &self.sequences[sample.sequence].sequence
+    }
+
+    pub fn ego_poses(&self, sample: &Sample) -> &[Pose] {
+        &self.sequences[sample.sequence].ego_poses
+    }
+
+    /// The scenario tags of a sample's frame t, without loading the sample.
+    pub fn tags(&self, sample: &Sample) -> Option<&FrameRecord> {
+        self.sequences[sample.sequence]
+            .tags
+            .as_ref()
+            .map(|t| &t[sample.frame])
+    }
+
+    /// Reads and decodes sample `i`: history frames, targets, BEV ground truth.
+    pub fn load(&self, i: usize) -> Result<SampleData, KittiError> {
+        self.load_delayed(i, 0, 0)
+    }
+
+    /// Like [`SampleSet::load`], with the camera or the LiDAR stream late by
+    /// some frames (the temporal-misalignment corruption): frame k's image is
+    /// that of frame k - camera_delay, its scan that of k - lidar_delay.
+    pub fn load_delayed(
+        &self,
+        i: usize,
+        camera_delay: usize,
+        lidar_delay: usize,
+    ) -> Result<SampleData, KittiError> {
+        let sample = self.samples[i];
+        let data = &self.sequences[sample.sequence];
+        let seq = &data.sequence;
+        let t = sample.frame;
+        let targets = targets_at(&data.ego_poses, t)
+            .ok_or_else(|| KittiError::layout(&seq.root, format!("frame {t} has no targets")))?;
+        let history = self
+            .window
+            .history_of(t)
+            .map(|k| {
+                Ok(FrameData {
+                    index: k,
+                    stamp_secs: seq.times.secs[k],
+                    image: seq.read_image(k.saturating_sub(camera_delay))?,
+                    scan: seq.read_scan(k.saturating_sub(lidar_delay))?,
+                    projection: colour_projection(seq, k)?,
+                })
+            })
+            .collect::<Result<Vec<_>, KittiError>>()?;
+        let bev = if data.has_bev {
+            sidecar::read_bev(&sidecar::bev_path(&seq.root, t))?
+        } else {
+            self.bev_from_scans(data, t)?
+        };
+        let past_motion = self
+            .window
+            .history_of(t)
+            .map(|k| match k {
+                0 => [0.0; 6],
+                k => relative_pose_vector(&(data.ego_poses[k - 1].inverse() * data.ego_poses[k])),
+            })
+            .collect();
+        Ok(SampleData {
+            sequence: seq.name.clone(),
+            frame: t,
+            history,
+            targets,
+            bev,
+            tags: data.tags.as_ref().map(|tags| tags[t].clone()),
+            past_motion,
+        })
+    }
+
+    fn bev_from_scans(&self, data: &SequenceData, t: usize) -> Result<BevGrid, KittiError> {
+        let seq = &data.sequence;
+        let first = t.saturating_sub(BEV_FRAMES_AROUND);
+        let last = (t + BEV_FRAMES_AROUND).min(seq.len() - 1);
+        let mut scans = Vec::new();
+        for k in first..=last {
+            if let Observation::Present(scan) = seq.read_scan(k)? {
+                let pose = data.ego_poses[t].inverse() * data.ego_poses[k];
+                scans.push((pose, scan));
+            }
+        }
+        Ok(occupancy_from_scans(scans.iter().map(|(p, s)| (*p, s))))
+    }
+}
+
+/// Opens a sample set from a config file's `[dataset]` table, with the root
+/// overridden when given.
+pub fn open_from_config(
+    config_path: &Path,
+    root: Option<&Path>,
+    part: Part,
+) -> Result<SampleSet, KittiError> {
+    let text = std::fs::read_to_string(config_path).map_err(|e| KittiError::io(config_path, e))?;
+    let mut config = DatasetConfig::from_toml(config_path, &text)?;
+    if let Some(root) = root {
+        config.root = root.to_path_buf();
+    }
+    SampleSet::open(&config, part)
+}

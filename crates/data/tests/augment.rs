@@ -1,0 +1,209 @@
+//! Augmentations keep inputs and targets consistent: a flipped or rotated
+//! sample is the sample of a mirrored or rotated world.
+
+use fusenav_core::se3::exp;
+use fusenav_core::{ImageSize, Pose, Projection};
+use fusenav_data::augment::{augment, flip, rotate_about_z, scale, AugmentConfig};
+use fusenav_data::targets::targets_at;
+use fusenav_data::{Command, FrameData, SampleData};
+use fusenav_kitti::sidecar::{BevClass, BevGrid};
+use fusenav_kitti::{Observation, Scan, VeloPoint};
+use image::RgbImage;
+use nalgebra::{Matrix3, Matrix3x4, Vector6};
+use rand::SeedableRng;
+
+fn drive(frames: usize, speed: f64, yaw_rate: f64) -> Vec<Pose> {
+    let step = exp(&Vector6::new(speed, 0.0, 0.0, 0.0, 0.0, yaw_rate));
+    let mut poses = vec![Pose::identity()];
+    for _ in 1..frames {
+        let last = *poses.last().unwrap();
+        poses.push(last * step);
+    }
+    poses
+}
+
+/// A camera looking along x (like KITTI's, off-centre principal point).
+fn projection() -> Projection {
+    let k = Matrix3::new(60.0, 0.0, 41.0, 0.0, 60.0, 20.0, 0.0, 0.0, 1.0);
+    let cam_from_velo = Matrix3x4::new(
+        0.0, -1.0, 0.0, 0.06, 0.0, 0.0, -1.0, -0.08, 1.0, 0.0, 0.0, -0.27,
+    );
+    Projection::new(k * cam_from_velo, ImageSize::new(96, 40))
+}
+
+fn sample(yaw_rate: f64) -> SampleData {
+    let image = RgbImage::from_fn(96, 40, |x, y| {
+        image::Rgb([(x * 2) as u8, (y * 5) as u8, ((x * y) % 251) as u8])
+    });
+    let points = (0..400)
+        .map(|i| {
+            let f = i as f32;
+            VeloPoint {
+                x: 5.0 + (f * 0.37) % 30.0,
+                y: ((f * 1.3) % 16.0) - 8.0,
+                z: ((f * 0.11) % 3.0) - 1.7,
+                reflectance: 0.3,
+            }
+        })
+        .collect();
+    let frame = FrameData {
+        index: 3,
+        stamp_secs: 0.3,
+        image: Observation::Present(image),
+        scan: Observation::Present(Scan {
+            points,
+            dropped_non_finite: 0,
+        }),
+        projection: Some(projection()),
+    };
+    let mut bev = BevGrid::default();
+    let (r, c) = BevGrid::cell_of(10.0, 6.2).unwrap();
+    bev.set(r, c, BevClass::Static);
+    SampleData {
+        sequence: "00".into(),
+        frame: 3,
+        history: vec![frame],
+        targets: targets_at(&drive(40, 0.8, yaw_rate), 3).unwrap(),
+        bev,
+        tags: None,
+        past_motion: vec![[0.0; 6]],
+    }
+}
+
+/// Colour of the pixel a point lands on, if it lands inside.
+fn colour_at(frame: &FrameData, p: &VeloPoint) -> Option<[u8; 3]> {
+    let hit = frame.projection.unwrap().project(p.xyz());
+    let Observation::Present(image) = &frame.image else {
+        return None;
+    };
+    hit.inside.then(|| {
+        image
+            .get_pixel(hit.u.round() as u32, hit.v.round() as u32)
+            .0
+    })
+}
+
+fn points(s: &SampleData) -> &[VeloPoint] {
+    &s.history[0].scan.present().unwrap().points
+}
+
+#[test]
+fn a_flip_is_the_mirrored_world() {
+    let original = sample(1f64.to_radians());
+    let mut flipped = original.clone();
+    flip(&mut flipped);
+    // Points still land on pixels of the same colour.
+    let mut checked = 0;
+    for (p, q) in points(&original).iter().zip(points(&flipped)) {
+        if let Some(c) = colour_at(&original.history[0], p) {
+            assert_eq!(colour_at(&flipped.history[0], q), Some(c));
+            checked += 1;
+        }
+    }
+    assert!(checked > 50, "only {checked} points in view");
+    // Targets are those of the mirrored drive.
+    let mirrored = sample(-1f64.to_radians()).targets;
+    assert_eq!(original.targets.command, Command::Left);
+    assert_eq!(flipped.targets.command, Command::Right);
+    for (a, b) in flipped.targets.waypoints.iter().zip(&mirrored.waypoints) {
+        assert!((a[0] - b[0]).abs() < 1e-5 && (a[1] - b[1]).abs() < 1e-5);
+    }
+    for (a, b) in flipped
+        .targets
+        .relative_pose
+        .iter()
+        .zip(&mirrored.relative_pose)
+    {
+        assert!(
+            (a - b).abs() < 1e-6,
+            "{:?} vs {:?}",
+            flipped.targets.relative_pose,
+            mirrored.relative_pose
+        );
+    }
+    let (r, c) = BevGrid::cell_of(10.0, -6.2).unwrap();
+    assert_eq!(flipped.bev.get(r, c), BevClass::Static);
+    assert_eq!(flipped.bev.count(BevClass::Static), 1);
+    // Twice is the identity.
+    flip(&mut flipped);
+    assert_eq!(
+        flipped.history[0].image.present(),
+        original.history[0].image.present()
+    );
+    assert_eq!(flipped.targets.command, original.targets.command);
+}
+
+#[test]
+fn rotation_and_scaling_move_targets_with_the_points() {
+    let original = sample(0.5f64.to_radians());
+    let mut rotated = original.clone();
+    let angle = 4f64.to_radians();
+    rotate_about_z(&mut rotated, angle);
+    for (p, q) in points(&original).iter().zip(points(&rotated)) {
+        assert_eq!(
+            colour_at(&original.history[0], p),
+            colour_at(&rotated.history[0], q)
+        );
+        let r = p.range_m();
+        assert!((r - q.range_m()).abs() < 1e-3);
+    }
+    // The targets of the drive seen by a sensor turned by `angle`: every pose
+    // conjugated by that rotation.
+    let m = Pose::rotation(nalgebra::Vector3::z() * angle);
+    let turned: Vec<Pose> = drive(40, 0.8, 0.5f64.to_radians())
+        .iter()
+        .map(|p| m * p * m.inverse())
+        .collect();
+    let expected = targets_at(&turned, 3).unwrap();
+    for (a, b) in rotated.targets.waypoints.iter().zip(&expected.waypoints) {
+        assert!((a[0] - b[0]).abs() < 1e-4 && (a[1] - b[1]).abs() < 1e-4);
+    }
+    for (a, b) in rotated
+        .targets
+        .relative_pose
+        .iter()
+        .zip(&expected.relative_pose)
+    {
+        assert!((a - b).abs() < 1e-6);
+    }
+
+    let mut scaled = original.clone();
+    scale(&mut scaled, 1.05);
+    for (p, q) in points(&original).iter().zip(points(&scaled)) {
+        assert_eq!(
+            colour_at(&original.history[0], p),
+            colour_at(&scaled.history[0], q)
+        );
+    }
+    assert!((scaled.targets.goal[0] - 1.05 * original.targets.goal[0]).abs() < 1e-4);
+    assert!((scaled.targets.relative_pose[5] - original.targets.relative_pose[5]).abs() < 1e-7);
+}
+
+#[test]
+fn augmentation_is_deterministic_by_seed() {
+    let config = AugmentConfig {
+        flip_prob: 1.0,
+        ..AugmentConfig::default()
+    };
+    let run = |seed| {
+        let mut s = sample(0.0);
+        augment(
+            &mut s,
+            &config,
+            &mut rand_chacha::ChaCha8Rng::seed_from_u64(seed),
+        );
+        s
+    };
+    let (a, b, c) = (run(7), run(7), run(8));
+    assert_eq!(points(&a), points(&b));
+    assert_eq!(a.history[0].image.present(), b.history[0].image.present());
+    assert_ne!(points(&a), points(&c));
+    let mut none = sample(0.0);
+    let before = points(&none).to_vec();
+    augment(
+        &mut none,
+        &AugmentConfig::none(),
+        &mut rand_chacha::ChaCha8Rng::seed_from_u64(1),
+    );
+    assert_eq!(points(&none), &before[..]);
+}

@@ -1,0 +1,115 @@
+//! Samples from a KITTI-layout sequence built from the real fixtures: the raw
+//! drive's scans and images (repeated to 30 frames) with the first 30 real
+//! ground-truth poses of odometry sequence 00.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use fusenav_data::augment::{augment, AugmentConfig};
+use fusenav_data::loader::Loader;
+use fusenav_data::SampleSet;
+use fusenav_kitti::dataset::{DatasetIndex, Part, WindowConfig};
+use fusenav_kitti::sequence::open_odometry_sequence;
+use fusenav_kitti::sidecar::BevClass;
+use rand::SeedableRng;
+
+const FRAMES: usize = 30;
+
+fn build(dir: &Path) -> PathBuf {
+    let kitti = fusenav_kitti::fixtures::kitti_fixtures().unwrap_or_else(|m| panic!("{m}"));
+    let raw = kitti.join("raw/2011_09_26/2011_09_26_drive_unknown_sync");
+    let out = dir.join("odometry");
+    fusenav_kitti::convert::convert_raw_drive(&raw, &out, "00", false, &mut |_, _| {}).unwrap();
+    let seq = out.join("sequences/00");
+    for i in 20..FRAMES {
+        fs::copy(
+            seq.join(format!("velodyne/{:06}.bin", i - 20)),
+            seq.join(format!("velodyne/{i:06}.bin")),
+        )
+        .unwrap();
+        fs::copy(
+            seq.join(format!("image_2/{:06}.png", i - 20)),
+            seq.join(format!("image_2/{i:06}.png")),
+        )
+        .unwrap();
+    }
+    let times: String = (0..FRAMES)
+        .map(|i| format!("{:e}\n", i as f64 * 0.1))
+        .collect();
+    fs::write(seq.join("times.txt"), times).unwrap();
+    let poses = fs::read_to_string(kitti.join("odometry/poses/00.txt")).unwrap();
+    fs::create_dir_all(out.join("poses")).unwrap();
+    fs::write(
+        out.join("poses/00.txt"),
+        poses
+            .lines()
+            .take(FRAMES)
+            .map(|l| format!("{l}\n"))
+            .collect::<String>(),
+    )
+    .unwrap();
+    seq
+}
+
+fn open(seq: &Path) -> SampleSet {
+    let window = WindowConfig::default();
+    let index = DatasetIndex::from_sequences(
+        Part::Train,
+        vec![open_odometry_sequence(seq).unwrap()],
+        &window,
+    );
+    SampleSet::from_index(index, window).unwrap()
+}
+
+#[test]
+fn samples_have_history_targets_and_bev_from_scans() {
+    let dir = tempfile::tempdir().unwrap();
+    let set = open(&build(dir.path()));
+    // Frames 3..=9 have 3 frames before them and 20 after.
+    assert_eq!(set.len(), 7);
+    let sample = set.load(0).unwrap();
+    assert_eq!(sample.frame, 3);
+    assert_eq!(
+        sample.history.iter().map(|f| f.index).collect::<Vec<_>>(),
+        [0, 1, 2, 3]
+    );
+    assert!(sample
+        .history
+        .iter()
+        .all(|f| f.image.present().is_some() && f.projection.is_some()));
+    // Sequence 00 starts by driving forward at about 5 m/s.
+    let last = sample.targets.waypoints[9];
+    assert!(last[0] > 5.0 && last[1].abs() < 1.0, "{last:?}");
+    assert!(sample.targets.relative_pose[0] > 0.2);
+    let occupied = sample.bev.count(BevClass::Static);
+    assert!(occupied > 50, "{occupied} occupied cells");
+    assert!(sample.tags.is_none());
+}
+
+#[test]
+fn the_loader_gives_the_same_augmented_samples_whatever_the_threads() {
+    let dir = tempfile::tempdir().unwrap();
+    let set = Arc::new(open(&build(dir.path())));
+    let run = |workers: usize| {
+        let set = set.clone();
+        let order = vec![4, 0, 6, 2, 5, 1, 3];
+        let loader = Loader::spawn(order, workers, 3, move |position, index| {
+            let mut s = set.load(index).unwrap();
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1000 + position as u64);
+            augment(&mut s, &AugmentConfig::default(), &mut rng);
+            (
+                s.frame,
+                s.targets.waypoints,
+                s.current().scan.present().map(|s| s.points.len()),
+            )
+        });
+        loader.collect::<Vec<_>>()
+    };
+    let one = run(1);
+    assert_eq!(
+        one.iter().map(|s| s.0).collect::<Vec<_>>(),
+        [7, 3, 9, 5, 8, 4, 6]
+    );
+    assert_eq!(one, run(3));
+}

@@ -1,0 +1,339 @@
+//! Runs a predictor over a sample set and keeps one result a frame; every
+//! metric is then computed over whichever frames a table asks for.
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+use fusenav_core::Pose;
+use fusenav_data::corrupt::Corruption;
+use fusenav_data::loader::Loader;
+use fusenav_data::targets::pose_from_relative_vector;
+use fusenav_data::{SampleData, SampleSet};
+use fusenav_kitti::sidecar::FrameRecord;
+use fusenav_metrics::bev::{BevIou, BevIouSummary};
+use fusenav_metrics::navigation::{ade, fde, NavigationScores};
+use fusenav_metrics::odometry::{
+    absolute_trajectory_error, relative_errors, segment_errors_of_poses, RelativeErrors,
+};
+use rand::SeedableRng;
+use serde::Serialize;
+
+use crate::predictor::{Prediction, Predictor};
+
+/// LP's window (SPEC section 4): about one second at 10 Hz.
+pub const LP_WINDOW: usize = 10;
+
+#[derive(Clone, Debug)]
+pub struct EvalOptions {
+    pub corruption: Option<(Corruption, u8)>,
+    /// Seeds the corruptions (each sample gets its own stream from it).
+    pub seed: u64,
+    /// Evaluate only the first this many samples.
+    pub max_samples: Option<usize>,
+    /// Threads that read and corrupt samples ahead of the predictor.
+    pub workers: usize,
+}
+
+impl Default for EvalOptions {
+    fn default() -> Self {
+        Self {
+            corruption: None,
+            seed: 0,
+            max_samples: None,
+            workers: 2,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct FrameResult {
+    pub sequence: String,
+    pub frame: usize,
+    pub tags: Option<FrameRecord>,
+    pub ade_m: f64,
+    pub fde_m: f64,
+    pub command_pred: usize,
+    pub command_true: usize,
+    pub prediction: Prediction,
+    pub waypoints_true: [[f32; 2]; 10],
+    /// LP at this frame (W = 10 and W = 1), when the W frames before it were predicted.
+    pub lp_m: Option<f64>,
+    pub lp1_m: Option<f64>,
+    #[serde(skip)]
+    pub bev: Option<BevIou>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct SequenceOdometry {
+    pub sequence: String,
+    pub frames: usize,
+    pub relative: Option<RelativeErrors>,
+    pub ate_m: f64,
+    /// The estimated ego trajectory (chained predictions from the first
+    /// ground-truth pose) and the ground truth it is scored against.
+    #[serde(skip)]
+    pub estimate: Vec<Pose>,
+    #[serde(skip)]
+    pub ground_truth: Vec<Pose>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct EvalResult {
+    pub predictor: String,
+    pub corruption: Option<(String, u8)>,
+    pub frames: Vec<FrameResult>,
+    pub odometry: Vec<SequenceOdometry>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Summary {
+    pub frames: usize,
+    pub na: f64,
+    pub ade_m: f64,
+    pub fde_m: f64,
+    pub command_accuracy: f64,
+    pub command_macro_f1: f64,
+    pub lp_m: Option<f64>,
+    pub lp1_m: Option<f64>,
+    pub bev: Option<BevIouSummary>,
+    /// Mean (camera, LiDAR) fusion weights, for models that report them.
+    pub fusion_weights: Option<[f64; 2]>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum EvalError {
+    #[error(transparent)]
+    Data(#[from] fusenav_kitti::KittiError),
+    #[error("{predictor}: {message}")]
+    Predictor { predictor: String, message: String },
+    #[error("{predictor} returned {found} predictions for {expected} samples")]
+    Count {
+        predictor: String,
+        found: usize,
+        expected: usize,
+    },
+}
+
+fn mean(values: impl Iterator<Item = f64>) -> Option<f64> {
+    let (sum, n) = values.fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
+    (n > 0).then(|| sum / n as f64)
+}
+
+impl EvalResult {
+    /// The paper's metrics over the frames `keep` selects; `None` if none.
+    pub fn summary(&self, keep: impl Fn(&FrameResult) -> bool) -> Option<Summary> {
+        let frames: Vec<&FrameResult> = self.frames.iter().filter(|f| keep(f)).collect();
+        let mut scores = NavigationScores::default();
+        let mut bev: Option<BevIou> = None;
+        for f in &frames {
+            scores.add(
+                &f.prediction.waypoints,
+                &f.waypoints_true,
+                f.command_pred,
+                f.command_true,
+            );
+            if let Some(b) = &f.bev {
+                bev.get_or_insert_with(BevIou::default).merge(b);
+            }
+        }
+        let nav = scores.summary()?;
+        let weights: Vec<[f32; 2]> = frames
+            .iter()
+            .filter_map(|f| f.prediction.fusion_weights)
+            .collect();
+        Some(Summary {
+            frames: nav.frames,
+            na: nav.na,
+            ade_m: nav.ade_m,
+            fde_m: nav.fde_m,
+            command_accuracy: nav.command_accuracy,
+            command_macro_f1: nav.command_macro_f1,
+            lp_m: mean(frames.iter().filter_map(|f| f.lp_m)),
+            lp1_m: mean(frames.iter().filter_map(|f| f.lp1_m)),
+            bev: bev.map(|b| b.summary()),
+            fusion_weights: (!weights.is_empty()).then(|| {
+                let n = weights.len() as f64;
+                [0, 1].map(|i| weights.iter().map(|w| f64::from(w[i])).sum::<f64>() / n)
+            }),
+        })
+    }
+
+    pub fn overall(&self) -> Option<Summary> {
+        self.summary(|_| true)
+    }
+
+    /// t_rel / r_rel over all sequences' segments together.
+    pub fn pooled_relative_errors(&self) -> Option<RelativeErrors> {
+        let segments: Vec<_> = self
+            .odometry
+            .iter()
+            .flat_map(|o| segment_errors_of_poses(&o.ground_truth, &o.estimate))
+            .collect();
+        relative_errors(&segments)
+    }
+}
+
+fn corrupted_sample(
+    set: &SampleSet,
+    index: usize,
+    options: &EvalOptions,
+) -> Result<SampleData, fusenav_kitti::KittiError> {
+    let Some((corruption, severity)) = options.corruption else {
+        return set.load(index);
+    };
+    let (camera_delay, lidar_delay) = corruption.delays(severity);
+    let mut sample = set.load_delayed(index, camera_delay, lidar_delay)?;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(
+        options.seed ^ (index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+    );
+    for frame in &mut sample.history {
+        corruption.apply(frame, severity, &mut rng);
+    }
+    Ok(sample)
+}
+
+/// Evaluates `predictor` on `set`; `progress(done, total)` after each batch.
+pub fn evaluate(
+    set: Arc<SampleSet>,
+    predictor: &mut dyn Predictor,
+    options: &EvalOptions,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<EvalResult, EvalError> {
+    let total = options.max_samples.map_or(set.len(), |m| m.min(set.len()));
+    let loader = {
+        let (set, options) = (set.clone(), options.clone());
+        Loader::spawn(
+            (0..total).collect(),
+            options.workers,
+            2 * predictor.batch_size().max(1),
+            move |_, i| corrupted_sample(&set, i, &options),
+        )
+    };
+    let name = predictor.name();
+    let mut frames = Vec::with_capacity(total);
+    let mut batch = Vec::with_capacity(predictor.batch_size());
+    let mut loader = loader.peekable();
+    while loader.peek().is_some() {
+        batch.clear();
+        for sample in loader.by_ref().take(predictor.batch_size().max(1)) {
+            batch.push(sample?);
+        }
+        let predictions = predictor
+            .predict(&batch)
+            .map_err(|message| EvalError::Predictor {
+                predictor: name.clone(),
+                message,
+            })?;
+        if predictions.len() != batch.len() {
+            return Err(EvalError::Count {
+                predictor: name,
+                found: predictions.len(),
+                expected: batch.len(),
+            });
+        }
+        for (sample, prediction) in batch.iter().zip(predictions) {
+            frames.push(frame_result(sample, prediction));
+        }
+        progress(frames.len(), total);
+    }
+    let odometry = score_motion(&set, &mut frames);
+    Ok(EvalResult {
+        predictor: name,
+        corruption: options.corruption.map(|(c, s)| (c.name().to_string(), s)),
+        frames,
+        odometry,
+    })
+}
+
+fn frame_result(sample: &SampleData, prediction: Prediction) -> FrameResult {
+    let bev = prediction.bev.as_ref().map(|cells| {
+        let truth: Vec<u8> = sample.bev.cells.iter().map(|&c| c as u8).collect();
+        let mut iou = BevIou::default();
+        iou.add(cells, &truth);
+        iou
+    });
+    FrameResult {
+        sequence: sample.sequence.clone(),
+        frame: sample.frame,
+        tags: sample.tags.clone(),
+        ade_m: ade(&prediction.waypoints, &sample.targets.waypoints),
+        fde_m: fde(&prediction.waypoints, &sample.targets.waypoints),
+        command_pred: prediction.command,
+        command_true: sample.targets.command.index(),
+        waypoints_true: sample.targets.waypoints,
+        prediction,
+        lp_m: None,
+        lp1_m: None,
+        bev,
+    }
+}
+
+/// Per-frame LP and per-sequence odometry from the predicted relative poses.
+fn score_motion(set: &SampleSet, frames: &mut [FrameResult]) -> Vec<SequenceOdometry> {
+    // sequence name -> (frame -> position in `frames`), and its ground truth.
+    let mut by_sequence: BTreeMap<String, (BTreeMap<usize, usize>, &[Pose])> = BTreeMap::new();
+    for (position, (frame, sample)) in frames.iter().zip(set.samples()).enumerate() {
+        let entry = by_sequence
+            .entry(frame.sequence.clone())
+            .or_insert_with(|| (BTreeMap::new(), set.ego_poses(sample)));
+        entry.0.insert(frame.frame, position);
+    }
+    let mut odometry = Vec::new();
+    for (sequence, (positions, truth)) in by_sequence {
+        let motions: BTreeMap<usize, Pose> = positions
+            .iter()
+            .map(|(&t, &p)| {
+                (
+                    t,
+                    pose_from_relative_vector(&frames[p].prediction.relative_pose),
+                )
+            })
+            .collect();
+        let motion = |t: usize| motions.get(&t).copied();
+        for (&t, &p) in &positions {
+            let lp = |window: usize| -> Option<f64> {
+                let start = t.checked_sub(window)?;
+                let mut pose = truth[start];
+                for k in start + 1..=t {
+                    pose *= motion(k)?;
+                }
+                Some((pose.translation.vector - truth[t].translation.vector).norm())
+            };
+            frames[p].lp_m = lp(LP_WINDOW);
+            frames[p].lp1_m = lp(1);
+        }
+        // The longest run of consecutive predicted frames, chained from the
+        // ground truth before it.
+        let keys: Vec<usize> = positions.keys().copied().collect();
+        let mut best = (0, 0);
+        let mut start = 0;
+        for i in 1..=keys.len() {
+            if i == keys.len() || keys[i] != keys[i - 1] + 1 {
+                if i - start > best.1 - best.0 {
+                    best = (start, i);
+                }
+                start = i;
+            }
+        }
+        if best.1 == best.0 || keys[best.0] == 0 {
+            continue;
+        }
+        let first = keys[best.0];
+        let last = keys[best.1 - 1];
+        let ground_truth = truth[first - 1..=last].to_vec();
+        let mut estimate = vec![ground_truth[0]];
+        for t in first..=last {
+            let next = estimate[estimate.len() - 1] * motion(t).unwrap_or_else(Pose::identity);
+            estimate.push(next);
+        }
+        odometry.push(SequenceOdometry {
+            sequence,
+            frames: estimate.len(),
+            relative: relative_errors(&segment_errors_of_poses(&ground_truth, &estimate)),
+            ate_m: absolute_trajectory_error(&ground_truth, &estimate),
+            estimate,
+            ground_truth,
+        });
+    }
+    odometry
+}

@@ -1,0 +1,13 @@
+//! Evaluation of any navigation predictor on a sample set, optionally under a
+//! corruption: per-frame results, then the paper's metrics over any subset
+//! of frames (a scenario, a corruption at a severity), the robustness index,
+//! and the odometry metrics of the chained relative poses.
+
+pub mod baseline;
+pub mod conditions;
+pub mod evaluate;
+pub mod predictor;
+pub mod robustness;
+
+pub use evaluate::{evaluate, EvalOptions, EvalResult, FrameResult, Summary};
+pub use predictor::{Prediction, Predictor};

@@ -1,0 +1,374 @@
+//! The fusenav sidecar: what a synthetic sequence knows that KITTI lacks,
+//! stored beside the KITTI layout so that the same readers still read it.
+//!
+//! Layout inside `sequences/NN/`:
+//! - `fusenav/sequence.json`: one JSON object, [`SequenceInfo`]: the
+//!   generator, its version, the seed and the options the sequence was made
+//!   with (an opaque JSON value owned by the generator).
+//! - `fusenav/frames.jsonl`: one JSON object a line, one line a frame in
+//!   frame order, [`FrameRecord`]: the frame index, the scenario tags (light,
+//!   weather, severity 0..=5 with 0 for clear, traffic density), the number
+//!   of moving objects within [`NEARBY_RADIUS_M`] of the ego, and the boxes of
+//!   cars, cyclists and pedestrians within [`OBJECT_RADIUS_M`].
+//! - `fusenav/bev/%06d.png`: the BEV ground truth of SPEC section 3, an 8-bit
+//!   grey PNG of [`BEV_ROWS`] x [`BEV_COLS`] cells, each holding a
+//!   [`BevClass`] index (0 free, 1 static obstacle, 2 dynamic obstacle).
+//!   Row 0 is the farthest ahead (x from 48 m down to 0 m as rows increase),
+//!   column 0 the farthest left (y from +24 m down to -24 m as columns
+//!   increase): the PNG reads as a map with the driving direction up.
+//!
+//! Object boxes are in the ego (Velodyne) frame of their frame: `center_m` is
+//! the box centre, `size_m` is (length along the heading, width, height),
+//! `yaw_rad` the heading about z from the ego x axis, and `velocity_mps` the
+//! object's velocity over the ground, expressed in the ego frame's axes (not
+//! relative to the moving ego). A cell is an obstacle when something stands
+//! in it between 0.3 m and 2.0 m above the ground.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use image::{GrayImage, ImageFormat};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{read_text, KittiError, Result};
+
+/// Cells of the BEV grid along x (ahead), rows of its PNG.
+pub const BEV_ROWS: usize = 64;
+/// Cells of the BEV grid along y (sideways), columns of its PNG.
+pub const BEV_COLS: usize = 64;
+pub const BEV_CELL_M: f32 = 0.75;
+/// The grid covers x in [0, 48) m ahead...
+pub const BEV_MAX_X_M: f32 = BEV_ROWS as f32 * BEV_CELL_M;
+/// ...and y in [-24, 24) m sideways.
+pub const BEV_HALF_WIDTH_M: f32 = BEV_COLS as f32 * BEV_CELL_M / 2.0;
+/// Moving objects nearer than this count in [`FrameRecord::dynamic_nearby`].
+pub const NEARBY_RADIUS_M: f32 = 40.0;
+/// Objects nearer than this are listed in [`FrameRecord::objects`].
+pub const OBJECT_RADIUS_M: f32 = 80.0;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Light {
+    Day,
+    /// Dusk or dawn: a low sun.
+    Dusk,
+    Night,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Weather {
+    Clear,
+    Fog,
+    Rain,
+    Snow,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Traffic {
+    Normal,
+    /// The "dense dynamic traffic" scenario of SPEC section 4.
+    Dense,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ObjectClass {
+    Car,
+    Cyclist,
+    Pedestrian,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectBox {
+    /// Stable over the sequence; also the object's id in rendered id buffers.
+    pub id: u32,
+    pub class: ObjectClass,
+    /// False for parked cars.
+    pub moving: bool,
+    pub center_m: [f32; 3],
+    pub size_m: [f32; 3],
+    pub yaw_rad: f32,
+    pub velocity_mps: [f32; 3],
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FrameRecord {
+    pub index: usize,
+    pub light: Light,
+    pub weather: Weather,
+    /// 0 for clear weather, else 1 (light) ..= 5 (extreme).
+    pub severity: u8,
+    pub traffic: Traffic,
+    pub dynamic_nearby: usize,
+    pub objects: Vec<ObjectBox>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SequenceInfo {
+    pub generator: String,
+    pub version: String,
+    pub seed: u64,
+    pub options: serde_json::Value,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[repr(u8)]
+pub enum BevClass {
+    Free = 0,
+    Static = 1,
+    Dynamic = 2,
+}
+
+/// A BEV ground-truth grid, row-major as described in the module docs.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct BevGrid {
+    pub cells: Vec<BevClass>,
+}
+
+impl Default for BevGrid {
+    fn default() -> Self {
+        Self {
+            cells: vec![BevClass::Free; BEV_ROWS * BEV_COLS],
+        }
+    }
+}
+
+impl BevGrid {
+    /// The ego-frame (x, y) of the centre of cell (row, col).
+    pub fn cell_center_m(row: usize, col: usize) -> (f32, f32) {
+        (
+            BEV_MAX_X_M - (row as f32 + 0.5) * BEV_CELL_M,
+            BEV_HALF_WIDTH_M - (col as f32 + 0.5) * BEV_CELL_M,
+        )
+    }
+
+    /// The cell holding ego-frame (x, y), if the grid covers it.
+    pub fn cell_of(x_m: f32, y_m: f32) -> Option<(usize, usize)> {
+        let ahead = (x_m / BEV_CELL_M).floor();
+        let from_right = ((y_m + BEV_HALF_WIDTH_M) / BEV_CELL_M).floor();
+        let inside =
+            (0.0..BEV_ROWS as f32).contains(&ahead) && (0.0..BEV_COLS as f32).contains(&from_right);
+        inside.then(|| {
+            (
+                BEV_ROWS - 1 - ahead as usize,
+                BEV_COLS - 1 - from_right as usize,
+            )
+        })
+    }
+
+    pub fn get(&self, row: usize, col: usize) -> BevClass {
+        self.cells[row * BEV_COLS + col]
+    }
+
+    pub fn set(&mut self, row: usize, col: usize, class: BevClass) {
+        self.cells[row * BEV_COLS + col] = class;
+    }
+
+    pub fn count(&self, class: BevClass) -> usize {
+        self.cells.iter().filter(|&&c| c == class).count()
+    }
+}
+
+pub fn sidecar_dir(sequence_dir: &Path) -> PathBuf {
+    sequence_dir.join("fusenav")
+}
+
+pub fn sequence_info_path(sequence_dir: &Path) -> PathBuf {
+    sidecar_dir(sequence_dir).join("sequence.json")
+}
+
+pub fn frames_path(sequence_dir: &Path) -> PathBuf {
+    sidecar_dir(sequence_dir).join("frames.jsonl")
+}
+
+pub fn bev_path(sequence_dir: &Path, index: usize) -> PathBuf {
+    sidecar_dir(sequence_dir)
+        .join("bev")
+        .join(format!("{index:06}.png"))
+}
+
+fn json_error(path: &Path, line: usize, e: serde_json::Error) -> KittiError {
+    KittiError::syntax(path, line, e.to_string())
+}
+
+/// The text of `frames.jsonl` for these records.
+pub fn frames_to_text(path: &Path, frames: &[FrameRecord]) -> Result<String> {
+    let mut text = String::new();
+    for (i, frame) in frames.iter().enumerate() {
+        text.push_str(&serde_json::to_string(frame).map_err(|e| json_error(path, i + 1, e))?);
+        text.push('\n');
+    }
+    Ok(text)
+}
+
+/// Writes `frames.jsonl` atomically.
+pub fn write_frames(path: &Path, frames: &[FrameRecord]) -> Result<()> {
+    let text = frames_to_text(path, frames)?;
+    fusenav_core::atomic::write(path, text.as_bytes()).map_err(|e| KittiError::io(path, e))
+}
+
+/// Reads `frames.jsonl`; records must come in frame order 0, 1, 2, ...
+pub fn read_frames(path: &Path) -> Result<Vec<FrameRecord>> {
+    let text = read_text(path)?;
+    let mut frames = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let frame: FrameRecord =
+            serde_json::from_str(line).map_err(|e| json_error(path, i + 1, e))?;
+        if frame.index != frames.len() {
+            return Err(KittiError::syntax(
+                path,
+                i + 1,
+                format!(
+                    "frame index {} where {} was expected",
+                    frame.index,
+                    frames.len()
+                ),
+            ));
+        }
+        frames.push(frame);
+    }
+    Ok(frames)
+}
+
+/// The pretty-printed text of `sequence.json`, newline-terminated.
+pub fn sequence_info_to_text(path: &Path, info: &SequenceInfo) -> Result<String> {
+    let mut text = serde_json::to_string_pretty(info).map_err(|e| json_error(path, 1, e))?;
+    text.push('\n');
+    Ok(text)
+}
+
+pub fn write_sequence_info(path: &Path, info: &SequenceInfo) -> Result<()> {
+    let text = sequence_info_to_text(path, info)?;
+    fusenav_core::atomic::write(path, text.as_bytes()).map_err(|e| KittiError::io(path, e))
+}
+
+pub fn read_sequence_info(path: &Path) -> Result<SequenceInfo> {
+    serde_json::from_str(&read_text(path)?).map_err(|e| json_error(path, e.line(), e))
+}
+
+/// Writes a BEV grid as a grey PNG of class indices, atomically.
+pub fn write_bev(path: &Path, grid: &BevGrid) -> Result<()> {
+    let pixels: Vec<u8> = grid.cells.iter().map(|&c| c as u8).collect();
+    let image = GrayImage::from_raw(BEV_COLS as u32, BEV_ROWS as u32, pixels)
+        .ok_or_else(|| KittiError::layout(path, "BEV grid of the wrong size"))?;
+    fusenav_core::atomic::write_with(path, |out| {
+        image
+            .write_to(out, ImageFormat::Png)
+            .map_err(std::io::Error::other)
+            .and_then(|()| out.flush())
+    })
+    .map_err(|e| KittiError::io(path, e))
+}
+
+/// Reads a BEV grid written by [`write_bev`], checking its size and classes.
+pub fn read_bev(path: &Path) -> Result<BevGrid> {
+    let bytes = std::fs::read(path).map_err(|e| KittiError::io(path, e))?;
+    let image = image::load_from_memory_with_format(&bytes, ImageFormat::Png)
+        .map_err(|e| KittiError::Image {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        })?
+        .into_luma8();
+    if image.dimensions() != (BEV_COLS as u32, BEV_ROWS as u32) {
+        return Err(KittiError::layout(
+            path,
+            format!(
+                "BEV grid is {}x{}, expected {BEV_COLS}x{BEV_ROWS}",
+                image.width(),
+                image.height()
+            ),
+        ));
+    }
+    let cells = image
+        .as_raw()
+        .iter()
+        .map(|&v| match v {
+            0 => Ok(BevClass::Free),
+            1 => Ok(BevClass::Static),
+            2 => Ok(BevClass::Dynamic),
+            other => Err(KittiError::layout(
+                path,
+                format!("BEV cell value {other} is no class (0 free, 1 static, 2 dynamic)"),
+            )),
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok(BevGrid { cells })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(index: usize) -> FrameRecord {
+        FrameRecord {
+            index,
+            light: Light::Dusk,
+            weather: Weather::Rain,
+            severity: 3,
+            traffic: Traffic::Dense,
+            dynamic_nearby: 1,
+            objects: vec![ObjectBox {
+                id: 7,
+                class: ObjectClass::Cyclist,
+                moving: true,
+                center_m: [10.0, -2.0, -0.9],
+                size_m: [1.8, 0.6, 1.7],
+                yaw_rad: 0.1,
+                velocity_mps: [5.0, 0.2, 0.0],
+            }],
+        }
+    }
+
+    #[test]
+    fn frames_and_grids_round_trip() {
+        let dir = tempfile::tempdir().unwrap();
+        let seq = dir.path().join("sequences/00");
+        let frames = vec![record(0), record(1)];
+        write_frames(&frames_path(&seq), &frames).unwrap();
+        assert_eq!(read_frames(&frames_path(&seq)).unwrap(), frames);
+
+        let mut grid = BevGrid::default();
+        let (row, col) = BevGrid::cell_of(47.9, 23.9).unwrap();
+        assert_eq!((row, col), (0, 0));
+        grid.set(row, col, BevClass::Dynamic);
+        grid.set(BEV_ROWS - 1, BEV_COLS - 1, BevClass::Static);
+        write_bev(&bev_path(&seq, 3), &grid).unwrap();
+        assert_eq!(read_bev(&bev_path(&seq, 3)).unwrap(), grid);
+    }
+
+    #[test]
+    fn cell_centres_map_back_to_their_cells() {
+        for (row, col) in [(0, 0), (5, 60), (63, 31), (32, 32)] {
+            let (x, y) = BevGrid::cell_center_m(row, col);
+            assert_eq!(BevGrid::cell_of(x, y), Some((row, col)));
+        }
+        assert_eq!(BevGrid::cell_of(-0.1, 0.0), None);
+        assert_eq!(BevGrid::cell_of(48.0, 0.0), None);
+        assert_eq!(BevGrid::cell_of(10.0, 24.0), None);
+        assert_eq!(
+            BevGrid::cell_of(0.0, -24.0),
+            Some((BEV_ROWS - 1, BEV_COLS - 1))
+        );
+    }
+
+    #[test]
+    fn names_the_line_of_a_frame_out_of_order() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("frames.jsonl");
+        let text = frames_to_text(&path, &[record(0), record(2)]).unwrap();
+        std::fs::write(&path, text).unwrap();
+        let err = read_frames(&path).unwrap_err().to_string();
+        assert!(
+            err.ends_with("frames.jsonl:2: frame index 2 where 1 was expected"),
+            "{err}"
+        );
+    }
+}

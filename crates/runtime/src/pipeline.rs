@@ -1,0 +1,477 @@
+//! The streaming pipeline: a reader thread (file reads and decoding), a
+//! preprocessing thread, and the policy on the calling thread, joined by
+//! bounded queues so that each stage works on a different frame.
+
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::time::{Duration, Instant};
+
+use fusenav_core::Pose;
+use fusenav_data::targets::pose_from_relative_vector;
+use fusenav_data::FrameData;
+use fusenav_kitti::sequence::{colour_projection, Sequence};
+use fusenav_kitti::Observation;
+use serde::Serialize;
+
+use crate::policy::{Decision, Policy, Preprocess};
+use crate::stats::{percentiles, Percentiles};
+
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    /// Pace frames at the sequence's timestamps and drop those that come
+    /// while the pipeline is busy; otherwise run as fast as possible.
+    pub realtime: bool,
+    /// Frames each queue holds.
+    pub queue_depth: usize,
+    /// Frames left out of the FPS and latency statistics.
+    pub warmup_frames: usize,
+    /// Frames of history the policy's temporal module wants (to report a
+    /// sequence shorter than one window).
+    pub history: usize,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        Self {
+            realtime: false,
+            queue_depth: 2,
+            warmup_frames: 20,
+            history: 4,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FrameStatus {
+    /// Both sensors were read.
+    Ok,
+    /// One sensor was missing, empty or unreadable: the other carried the frame.
+    Degraded,
+    /// Neither sensor could be used: no decision, the temporal state holds.
+    Skipped,
+    /// Real-time mode: the frame came while the pipeline was busy.
+    Dropped,
+}
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct StageLatency {
+    pub read_ms: f64,
+    pub preprocess_ms: f64,
+    pub model_ms: f64,
+    /// From the start of the frame's read to its decision.
+    pub total_ms: f64,
+}
+
+/// One line of the runtime's output.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FrameOutput {
+    pub index: usize,
+    pub stamp_secs: f64,
+    pub status: FrameStatus,
+    /// What was wrong with this frame's input, each naming the file.
+    pub faults: Vec<String>,
+    pub decision: Option<Decision>,
+    /// The integrated ego pose `velo_0_from_velo_t`, row-major 3x4.
+    pub pose: [f64; 12],
+    pub latency: StageLatency,
+}
+
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct RunSummary {
+    pub frames: usize,
+    pub ok: usize,
+    pub degraded: usize,
+    pub skipped: usize,
+    pub dropped: usize,
+    pub faults: usize,
+    /// Frames whose timestamp was not after the previous one's.
+    pub time_faults: usize,
+    /// Frames that ran with less than the full history (the start of the
+    /// sequence, or all of a sequence shorter than one window).
+    pub partial_history_frames: usize,
+    pub wall_secs: f64,
+    /// 1000 / median interval between decisions, after the warm-up.
+    pub fps: f64,
+    pub read: Percentiles,
+    pub preprocess: Percentiles,
+    pub model: Percentiles,
+    pub total: Percentiles,
+    #[serde(skip)]
+    pub trajectory: Vec<Pose>,
+}
+
+struct ReadFrame {
+    frame: FrameData,
+    faults: Vec<String>,
+    started: Instant,
+    read_ms: f64,
+    /// Frames dropped (real-time mode) since the previous message.
+    dropped_before: Vec<(usize, f64)>,
+}
+
+enum Prepared<I> {
+    Frame {
+        read: Box<ReadFrame>,
+        input: Option<I>,
+        preprocess_ms: f64,
+    },
+    End {
+        dropped_before: Vec<(usize, f64)>,
+    },
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error("writing the output: {0}")]
+    Sink(#[from] std::io::Error),
+    #[error("a pipeline thread stopped: {0}")]
+    Thread(String),
+}
+
+fn ms(since: Instant) -> f64 {
+    since.elapsed().as_secs_f64() * 1e3
+}
+
+/// Reads one frame, turning every problem into a fault that names the file.
+fn read_frame(sequence: &Sequence, index: usize) -> (FrameData, Vec<String>) {
+    let files = &sequence.frames[index];
+    let mut faults = Vec::new();
+    let image = match sequence.read_image(index) {
+        Ok(Observation::Missing) => {
+            faults.push(format!("{}: missing image", files.image.display()));
+            Observation::Missing
+        }
+        Ok(image) => image,
+        Err(e) => {
+            faults.push(e.to_string());
+            Observation::Missing
+        }
+    };
+    let scan = match sequence.read_scan(index) {
+        Ok(Observation::Missing) => {
+            faults.push(format!("{}: missing scan", files.scan.display()));
+            Observation::Missing
+        }
+        Ok(Observation::Empty) => {
+            faults.push(format!("{}: empty scan", files.scan.display()));
+            Observation::Empty
+        }
+        Ok(scan) => scan,
+        Err(e) => {
+            faults.push(e.to_string());
+            Observation::Missing
+        }
+    };
+    let projection = colour_projection(sequence, index).unwrap_or_else(|e| {
+        faults.push(e.to_string());
+        None
+    });
+    let frame = FrameData {
+        index,
+        stamp_secs: sequence.times.secs[index],
+        image,
+        scan,
+        projection,
+    };
+    (frame, faults)
+}
+
+fn reader(sequence: &Sequence, options: &RunOptions, out: SyncSender<Option<ReadFrame>>) {
+    let start = Instant::now();
+    let first_stamp = sequence.times.secs.first().copied().unwrap_or(0.0);
+    let mut due_secs: f64 = 0.0;
+    let mut dropped = Vec::new();
+    for index in 0..sequence.len() {
+        let stamp = sequence.times.secs[index];
+        if options.realtime {
+            // Out-of-order stamps never move the clock back.
+            due_secs = due_secs.max(stamp - first_stamp);
+            let due = start + Duration::from_secs_f64(due_secs.max(0.0));
+            if let Some(wait) = due.checked_duration_since(Instant::now()) {
+                std::thread::sleep(wait);
+            }
+        }
+        let started = Instant::now();
+        let (frame, faults) = read_frame(sequence, index);
+        let message = ReadFrame {
+            frame,
+            faults,
+            started,
+            read_ms: ms(started),
+            dropped_before: std::mem::take(&mut dropped),
+        };
+        if options.realtime {
+            match out.try_send(Some(message)) {
+                Ok(()) => {}
+                Err(TrySendError::Full(Some(message))) => {
+                    dropped = message.dropped_before;
+                    dropped.push((index, stamp));
+                }
+                Err(_) => return,
+            }
+        } else if out.send(Some(message)).is_err() {
+            return;
+        }
+    }
+    if !dropped.is_empty() {
+        // Hand the last drops over with the end marker.
+        let message = ReadFrame {
+            frame: FrameData {
+                index: usize::MAX,
+                stamp_secs: 0.0,
+                image: Observation::Missing,
+                scan: Observation::Missing,
+                projection: None,
+            },
+            faults: Vec::new(),
+            started: Instant::now(),
+            read_ms: 0.0,
+            dropped_before: dropped,
+        };
+        let _ = out.send(Some(message));
+    }
+    let _ = out.send(None);
+}
+
+fn preprocessor<P: Preprocess>(
+    prep: &P,
+    input: Receiver<Option<ReadFrame>>,
+    out: SyncSender<Prepared<P::Input>>,
+) {
+    while let Ok(Some(mut read)) = input.recv() {
+        if read.frame.index == usize::MAX {
+            let _ = out.send(Prepared::End {
+                dropped_before: read.dropped_before,
+            });
+            return;
+        }
+        let started = Instant::now();
+        let usable = read.frame.image.present().is_some() || read.frame.scan.present().is_some();
+        let prepared = if usable {
+            match prep.prepare(&read.frame) {
+                Ok(input) => Some(input),
+                Err(e) => {
+                    read.faults.push(format!("frame {}: {e}", read.frame.index));
+                    None
+                }
+            }
+        } else {
+            None
+        };
+        let message = Prepared::Frame {
+            read: Box::new(read),
+            input: prepared,
+            preprocess_ms: ms(started),
+        };
+        if out.send(message).is_err() {
+            return;
+        }
+    }
+    let _ = out.send(Prepared::End {
+        dropped_before: Vec::new(),
+    });
+}
+
+fn rows(pose: &Pose) -> [f64; 12] {
+    fusenav_core::se3::pose_to_rows(pose)
+}
+
+/// Streams `sequence` through `policy`, calling `sink` with every frame's
+/// output in frame order. Faults in the input never stop the run; an error
+/// of the sink does.
+pub fn run<P, Q>(
+    sequence: &Sequence,
+    prep: &P,
+    policy: &mut Q,
+    options: &RunOptions,
+    sink: &mut dyn FnMut(&FrameOutput) -> std::io::Result<()>,
+) -> Result<RunSummary, RunError>
+where
+    P: Preprocess,
+    Q: Policy<Input = P::Input>,
+{
+    let depth = options.queue_depth.max(1);
+    let (read_tx, read_rx) = sync_channel(depth);
+    let (prep_tx, prep_rx) = sync_channel(depth);
+    let started = Instant::now();
+    std::thread::scope(|scope| {
+        scope.spawn(|| reader(sequence, options, read_tx));
+        scope.spawn(|| preprocessor(prep, read_rx, prep_tx));
+        let mut driver = Driver::new(sequence, options);
+        let result = loop {
+            match prep_rx.recv() {
+                Ok(Prepared::Frame {
+                    read,
+                    input,
+                    preprocess_ms,
+                }) => {
+                    if let Err(e) = driver.frame(read, input, preprocess_ms, policy, sink) {
+                        break Err(RunError::Sink(e));
+                    }
+                }
+                Ok(Prepared::End { dropped_before }) => {
+                    break driver
+                        .dropped(&dropped_before, sink)
+                        .map_err(RunError::Sink);
+                }
+                Err(_) => {
+                    break Err(RunError::Thread(
+                        "the preprocessing thread ended early".into(),
+                    ))
+                }
+            }
+        };
+        // Let the other threads end: a dropped receiver unblocks their sends.
+        drop(prep_rx);
+        result.map(|()| driver.finish(started))
+    })
+}
+
+/// The calling thread's side: decisions, the integrated pose, statistics.
+struct Driver {
+    pose: Pose,
+    last_motion: Pose,
+    summary: RunSummary,
+    non_increasing: Vec<usize>,
+    history: usize,
+    warmup: usize,
+    decided_at: Vec<Instant>,
+    stage_times: [Vec<f64>; 4],
+}
+
+impl Driver {
+    fn new(sequence: &Sequence, options: &RunOptions) -> Self {
+        Self {
+            pose: Pose::identity(),
+            last_motion: Pose::identity(),
+            summary: RunSummary {
+                time_faults: sequence.times.non_increasing.len(),
+                ..RunSummary::default()
+            },
+            non_increasing: sequence.times.non_increasing.clone(),
+            history: options.history,
+            warmup: options.warmup_frames,
+            decided_at: Vec::new(),
+            stage_times: Default::default(),
+        }
+    }
+
+    fn dropped(
+        &mut self,
+        frames: &[(usize, f64)],
+        sink: &mut dyn FnMut(&FrameOutput) -> std::io::Result<()>,
+    ) -> std::io::Result<()> {
+        for &(index, stamp_secs) in frames {
+            self.advance(&self.last_motion.clone());
+            self.summary.dropped += 1;
+            self.summary.frames += 1;
+            sink(&FrameOutput {
+                index,
+                stamp_secs,
+                status: FrameStatus::Dropped,
+                faults: Vec::new(),
+                decision: None,
+                pose: rows(&self.pose),
+                latency: StageLatency::default(),
+            })?;
+        }
+        Ok(())
+    }
+
+    fn advance(&mut self, motion: &Pose) {
+        self.pose *= motion;
+        self.summary.trajectory.push(self.pose);
+    }
+
+    fn frame<I>(
+        &mut self,
+        mut read: Box<ReadFrame>,
+        input: Option<I>,
+        preprocess_ms: f64,
+        policy: &mut impl Policy<Input = I>,
+        sink: &mut dyn FnMut(&FrameOutput) -> std::io::Result<()>,
+    ) -> std::io::Result<()> {
+        self.dropped(&std::mem::take(&mut read.dropped_before), sink)?;
+        let index = read.frame.index;
+        if self.non_increasing.contains(&index) {
+            read.faults.push(format!(
+                "frame {index}: timestamp is not after the previous frame's"
+            ));
+        }
+        let model_started = Instant::now();
+        let decision = input.map(|input| policy.step(input));
+        let model_ms = ms(model_started);
+        let both_present =
+            read.frame.image.present().is_some() && read.frame.scan.present().is_some();
+        let status = match &decision {
+            None => FrameStatus::Skipped,
+            Some(_) if both_present => FrameStatus::Ok,
+            Some(_) => FrameStatus::Degraded,
+        };
+        // The first frame has no motion before it; a skipped frame keeps the last.
+        let motion = match &decision {
+            Some(d) if self.summary.frames > 0 => pose_from_relative_vector(&d.relative_pose),
+            Some(_) => Pose::identity(),
+            None => self.last_motion,
+        };
+        if self.summary.frames == 0 {
+            self.summary.trajectory.push(self.pose);
+        } else {
+            self.advance(&motion);
+        }
+        self.last_motion = motion;
+        let latency = StageLatency {
+            read_ms: read.read_ms,
+            preprocess_ms,
+            model_ms,
+            total_ms: ms(read.started),
+        };
+        let s = &mut self.summary;
+        s.frames += 1;
+        s.faults += read.faults.len();
+        s.partial_history_frames += usize::from(index + 1 < self.history);
+        match status {
+            FrameStatus::Ok => s.ok += 1,
+            FrameStatus::Degraded => s.degraded += 1,
+            _ => s.skipped += 1,
+        }
+        if decision.is_some() {
+            self.decided_at.push(Instant::now());
+            if self.decided_at.len() > self.warmup {
+                for (times, v) in self.stage_times.iter_mut().zip([
+                    latency.read_ms,
+                    latency.preprocess_ms,
+                    latency.model_ms,
+                    latency.total_ms,
+                ]) {
+                    times.push(v);
+                }
+            }
+        }
+        sink(&FrameOutput {
+            index,
+            stamp_secs: read.frame.stamp_secs,
+            status,
+            faults: read.faults,
+            decision,
+            pose: rows(&self.pose),
+            latency,
+        })
+    }
+
+    fn finish(mut self, started: Instant) -> RunSummary {
+        let intervals: Vec<f64> = self
+            .decided_at
+            .windows(2)
+            .skip(self.warmup)
+            .map(|w| (w[1] - w[0]).as_secs_f64() * 1e3)
+            .collect();
+        let median = percentiles(&intervals).p50_ms;
+        let s = &mut self.summary;
+        s.wall_secs = started.elapsed().as_secs_f64();
+        s.fps = if median > 0.0 { 1e3 / median } else { 0.0 };
+        let [read, preprocess, model, total] = self.stage_times.map(|t| percentiles(&t));
+        (s.read, s.preprocess, s.model, s.total) = (read, preprocess, model, total);
+        self.summary
+    }
+}

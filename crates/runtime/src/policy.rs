@@ -1,0 +1,34 @@
+//! What the runtime drives: a preprocessing step that may run on another
+//! thread, and a stateful policy that turns a prepared frame into a decision.
+
+use fusenav_data::FrameData;
+
+/// A decision for one frame, in the ego frame of that frame.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Decision {
+    pub waypoints: [[f32; 2]; 10],
+    /// Index into {straight, left, right, stop}.
+    pub command: usize,
+    /// dT_t = T_{t-1}^-1 T_t: translation (m), rotation vector (rad).
+    pub relative_pose: [f32; 6],
+    /// (camera, LiDAR).
+    pub reliability: [f32; 2],
+    /// (camera, LiDAR).
+    pub fusion_weights: [f32; 2],
+}
+
+/// Turns a decoded frame into what the policy reads. Runs on the
+/// preprocessing thread, so it must be shareable.
+pub trait Preprocess: Send + Sync + 'static {
+    type Input: Send + 'static;
+
+    /// `frame` has at least one modality present.
+    fn prepare(&self, frame: &FrameData) -> Result<Self::Input, String>;
+}
+
+/// A navigation policy with temporal state.
+pub trait Policy {
+    type Input;
+
+    fn step(&mut self, input: Self::Input) -> Decision;
+}
