@@ -35,6 +35,18 @@ enum Command {
         #[arg(long, default_value_t = 20)]
         scans: usize,
     },
+    /// Generate synthetic KITTI-format sequences (resumes an interrupted run).
+    Synth {
+        /// Generator config (TOML).
+        #[arg(long, default_value = "configs/synth_default.toml")]
+        config: PathBuf,
+        /// Odometry root to write: OUT/sequences/NN, OUT/poses/NN.txt.
+        #[arg(long, default_value = "data/synth")]
+        out: PathBuf,
+        /// KITTI odometry root with the real trajectories (poses/, sequences/NN/times.txt).
+        #[arg(long)]
+        kitti_odometry: Option<PathBuf>,
+    },
     /// Convert a raw drive (DATE/DATE_drive_XXXX_sync) to the odometry layout.
     Convert {
         /// The raw drive folder; its calibration is read from the folder above.
@@ -54,6 +66,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Demo { kitti } => commands::demo::run(kitti),
         Command::Inspect { path, scans } => commands::inspect::run(&path, scans),
+        Command::Synth {
+            config,
+            out,
+            kitti_odometry,
+        } => commands::synth::run(&config, &out, kitti_odometry),
         Command::Convert {
             drive,
             out,

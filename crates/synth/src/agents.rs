@@ -1,0 +1,385 @@
+//! Dynamic objects with trajectories of their own: oncoming cars, a car
+//! ahead in the ego lane, cyclists the ego overtakes, pedestrians crossing
+//! the road ahead or walking along the sidewalks. Their density follows the
+//! traffic scenario of the time.
+
+use fusenav_kitti::sidecar::{ObjectClass, Traffic};
+use rand::{Rng, RngCore};
+
+use crate::geometry::{Shape, V3};
+use crate::materials::{Material, Rgb};
+use crate::road::{RoadNetwork, PROFILE};
+use crate::scene::{AgentState, Primitive};
+
+/// Agents get ids from here on; static scenery ids stay below.
+pub const FIRST_AGENT_ID: u32 = 1_000_000;
+const EGO_ROAD: usize = 0;
+const ONCOMING_LANE_M: f32 = PROFILE.centre_line + 1.75;
+const CYCLE_LANE_M: f32 = PROFILE.parking_line;
+pub const CAR_SIZE: V3 = V3::new(4.3, 1.8, 1.5);
+const CYCLIST_SIZE: V3 = V3::new(1.8, 0.6, 1.75);
+const PEDESTRIAN_SIZE: V3 = V3::new(0.5, 0.5, 1.75);
+/// Half the time step of the velocity's central difference.
+const VELOCITY_DT_S: f32 = 0.05;
+
+pub const CAR_COLOURS: [Rgb; 7] = [
+    [0.6, 0.6, 0.6],
+    [0.02, 0.02, 0.02],
+    [0.28, 0.29, 0.3],
+    [0.35, 0.02, 0.02],
+    [0.02, 0.06, 0.25],
+    [0.7, 0.7, 0.68],
+    [0.12, 0.12, 0.14],
+];
+const CLOTH_COLOURS: [Rgb; 5] = [
+    [0.05, 0.05, 0.1],
+    [0.3, 0.05, 0.05],
+    [0.15, 0.15, 0.15],
+    [0.02, 0.1, 0.2],
+    [0.4, 0.35, 0.2],
+];
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum Motion {
+    /// Along the ego road at lateral offset `d`, its arc length interpolated
+    /// between (time, s) samples; moving towards smaller s means oncoming.
+    Along { d: f32, samples: Vec<(f32, f32)> },
+    /// Across the ego road at arc length `s`, from offset `d0` to `d1`.
+    Crossing {
+        s: f32,
+        d0: f32,
+        d1: f32,
+        t0: f32,
+        speed: f32,
+    },
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Agent {
+    pub id: u32,
+    pub class: ObjectClass,
+    pub size: V3,
+    pub colour: Rgb,
+    pub motion: Motion,
+}
+
+impl Agent {
+    /// Ground point and heading at time `t`, if the agent exists then.
+    fn placement(&self, roads: &RoadNetwork, t: f32) -> Option<(V3, f32)> {
+        let road = &roads.roads[EGO_ROAD];
+        match &self.motion {
+            Motion::Along { d, samples } => {
+                let (first, last) = (samples.first()?, samples.last()?);
+                if t < first.0 || t > last.0 {
+                    return None;
+                }
+                let k = samples
+                    .partition_point(|&(ts, _)| ts <= t)
+                    .clamp(1, samples.len() - 1);
+                let ((ta, sa), (tb, sb)) = (samples[k - 1], samples[k]);
+                let s = sa + (sb - sa) * ((t - ta) / (tb - ta).max(1e-6)).clamp(0.0, 1.0);
+                if s < 0.0 || s > road.length() {
+                    return None;
+                }
+                let (p, heading) = road.offset_point(s, *d);
+                let backwards = last.1 < first.1;
+                Some((
+                    p,
+                    if backwards {
+                        heading + std::f32::consts::PI
+                    } else {
+                        heading
+                    },
+                ))
+            }
+            Motion::Crossing {
+                s,
+                d0,
+                d1,
+                t0,
+                speed,
+            } => {
+                let walked = (t - t0) * speed;
+                let span = (d1 - d0).abs();
+                if walked < 0.0 || walked > span {
+                    return None;
+                }
+                let d = d0 + (d1 - d0).signum() * walked;
+                let (p, heading) = road.offset_point(*s, d);
+                Some((
+                    p,
+                    heading + (d1 - d0).signum() * std::f32::consts::FRAC_PI_2,
+                ))
+            }
+        }
+    }
+
+    pub fn state(&self, roads: &RoadNetwork, t: f32) -> Option<AgentState> {
+        let center_at = |t: f32| {
+            self.placement(roads, t).map(|(p, yaw)| {
+                let (ground, _) = roads.height(p.x, p.y);
+                (V3::new(p.x, p.y, ground + self.size.z / 2.0), yaw)
+            })
+        };
+        let (center, yaw) = center_at(t)?;
+        let before = center_at(t - VELOCITY_DT_S).map_or(center, |c| c.0);
+        let after = center_at(t + VELOCITY_DT_S).map_or(center, |c| c.0);
+        let span =
+            if center_at(t - VELOCITY_DT_S).is_some() && center_at(t + VELOCITY_DT_S).is_some() {
+                2.0
+            } else {
+                1.0
+            };
+        Some(AgentState {
+            id: self.id,
+            class: self.class,
+            center,
+            size: self.size,
+            yaw,
+            velocity: (after - before) / (span * VELOCITY_DT_S),
+        })
+    }
+
+    pub fn primitives(&self, state: &AgentState) -> Vec<Primitive> {
+        match self.class {
+            ObjectClass::Car => {
+                car_primitives(state.id, state.center, state.size, state.yaw, self.colour)
+            }
+            ObjectClass::Cyclist => person_primitives(state, self.colour, true),
+            ObjectClass::Pedestrian => person_primitives(state, self.colour, false),
+        }
+    }
+}
+
+/// A car of `size` whose box is centred at `center`: body and cabin.
+pub fn car_primitives(id: u32, center: V3, size: V3, yaw: f32, colour: Rgb) -> Vec<Primitive> {
+    let (c, s) = (yaw.cos(), yaw.sin());
+    let bottom = center.z - size.z / 2.0;
+    let body_top = bottom + 0.62 * size.z;
+    let clearance = 0.15;
+    let body_center = V3::new(center.x, center.y, (bottom + clearance + body_top) / 2.0);
+    let cabin_back = -0.08 * size.x;
+    let cabin = V3::new(
+        center.x + c * cabin_back,
+        center.y + s * cabin_back,
+        (body_top + bottom + size.z) / 2.0,
+    );
+    vec![
+        Primitive {
+            shape: Shape::yaw_box(
+                body_center,
+                V3::new(
+                    size.x / 2.0,
+                    size.y / 2.0,
+                    (body_top - bottom - clearance) / 2.0,
+                ),
+                yaw,
+            ),
+            material: Material::CarBody { colour },
+            object: id,
+        },
+        Primitive {
+            shape: Shape::yaw_box(
+                cabin,
+                V3::new(
+                    0.28 * size.x,
+                    0.45 * size.y,
+                    (bottom + size.z - body_top) / 2.0,
+                ),
+                yaw,
+            ),
+            material: Material::CarCabin { colour },
+            object: id,
+        },
+    ]
+}
+
+fn person_primitives(state: &AgentState, colour: Rgb, on_bike: bool) -> Vec<Primitive> {
+    let ground = state.center.z - state.size.z / 2.0;
+    let (x, y) = (state.center.x, state.center.y);
+    let body = |radius: f32, z0: f32, z1: f32, material: Material| Primitive {
+        shape: Shape::Cylinder {
+            x,
+            y,
+            radius,
+            z0: ground + z0,
+            z1: ground + z1,
+        },
+        material,
+        object: state.id,
+    };
+    let head = Primitive {
+        shape: Shape::Sphere {
+            center: V3::new(x, y, ground + state.size.z - 0.12),
+            radius: 0.12,
+        },
+        material: Material::Skin,
+        object: state.id,
+    };
+    if on_bike {
+        let frame = Primitive {
+            shape: Shape::yaw_box(
+                V3::new(x, y, ground + 0.55),
+                V3::new(state.size.x / 2.0, 0.05, 0.33),
+                state.yaw,
+            ),
+            material: Material::Metal,
+            object: state.id,
+        };
+        vec![frame, body(0.2, 0.9, 1.5, Material::Cloth { colour }), head]
+    } else {
+        vec![
+            body(
+                0.15,
+                0.0,
+                0.9,
+                Material::Cloth {
+                    colour: [0.04, 0.04, 0.06],
+                },
+            ),
+            body(0.2, 0.85, 1.5, Material::Cloth { colour }),
+            head,
+        ]
+    }
+}
+
+/// The ego's arc length along the ego road at time `t` (linear in frames).
+pub struct EgoTimeline<'a> {
+    pub times: &'a [f32],
+    pub s: &'a [f32],
+}
+
+impl EgoTimeline<'_> {
+    pub fn s_at(&self, t: f32) -> f32 {
+        let k = self
+            .times
+            .partition_point(|&x| x <= t)
+            .clamp(1, self.times.len() - 1);
+        let (ta, tb) = (self.times[k - 1], self.times[k]);
+        let f = ((t - ta) / (tb - ta).max(1e-6)).clamp(0.0, 1.0);
+        self.s[k - 1] + (self.s[k] - self.s[k - 1]) * f
+    }
+
+    fn duration(&self) -> f32 {
+        self.times[self.times.len() - 1]
+    }
+}
+
+fn pick<T: Copy>(rng: &mut dyn RngCore, items: &[T]) -> T {
+    items[rng.random_range(0..items.len())]
+}
+
+/// Seeds the agents of a sequence; `traffic_at(t)` gives the scenario's
+/// traffic density at time `t`.
+pub fn spawn_agents(
+    rng: &mut dyn RngCore,
+    ego: &EgoTimeline,
+    traffic_at: &dyn Fn(f32) -> Traffic,
+) -> Vec<Agent> {
+    let mut agents = Vec::new();
+    let mut next_id = FIRST_AGENT_ID;
+    let mut add = |agents: &mut Vec<Agent>, class, size, colour, motion| {
+        agents.push(Agent {
+            id: next_id,
+            class,
+            size,
+            colour,
+            motion,
+        });
+        next_id += 1;
+    };
+    let end = ego.duration();
+    // Each kind: mean seconds between two agents in normal and in dense traffic.
+    let kinds: [(ObjectClass, f32, f32); 5] = [
+        (ObjectClass::Car, 6.0, 2.0),
+        (ObjectClass::Car, 30.0, 10.0),
+        (ObjectClass::Cyclist, 25.0, 8.0),
+        (ObjectClass::Pedestrian, 15.0, 5.0),
+        (ObjectClass::Pedestrian, 5.0, 2.5),
+    ];
+    for (kind, &(class, normal_gap, dense_gap)) in kinds.iter().enumerate() {
+        let mut t = -rng.random_range(0.0..normal_gap);
+        while t < end + 5.0 {
+            let gap = if traffic_at(t.max(0.0)) == Traffic::Dense {
+                dense_gap
+            } else {
+                normal_gap
+            };
+            t += gap * rng.random_range(0.3..1.7f32);
+            let s_then = ego.s_at(t.clamp(0.0, end));
+            let motion = match kind {
+                0 => {
+                    // Oncoming: meets the ego at time t.
+                    let v = rng.random_range(7.0..13.0f32);
+                    Motion::Along {
+                        d: ONCOMING_LANE_M,
+                        samples: vec![(t - 12.0, s_then + 12.0 * v), (t + 6.0, s_then - 6.0 * v)],
+                    }
+                }
+                1 => lead_car(rng, ego, t, end),
+                2 => {
+                    let v = rng.random_range(3.5..6.0f32);
+                    Motion::Along {
+                        d: CYCLE_LANE_M,
+                        samples: vec![(t - 12.0, s_then - 12.0 * v), (t + 6.0, s_then + 6.0 * v)],
+                    }
+                }
+                3 => {
+                    // Crosses the ego lane 25 m ahead of the ego, at time t.
+                    let speed = rng.random_range(1.1..1.6f32);
+                    let (d0, d1) = (PROFILE.right_edge - 1.5, PROFILE.left_edge + 1.5);
+                    let (d0, d1) = if rng.random_bool(0.5) {
+                        (d0, d1)
+                    } else {
+                        (d1, d0)
+                    };
+                    Motion::Crossing {
+                        s: s_then + 25.0,
+                        d0,
+                        d1,
+                        t0: t - d0.abs() / speed,
+                        speed,
+                    }
+                }
+                _ => {
+                    let side = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+                    let d = (PROFILE.outer_edge(side)
+                        + side * (PROFILE.left_edge.max(-PROFILE.right_edge)))
+                        / 2.0;
+                    let d = d.clamp(PROFILE.right_edge - 2.0, PROFILE.left_edge + 2.0);
+                    let v = rng.random_range(-1.5..1.5f32);
+                    let s0 = s_then + rng.random_range(-10.0..60.0f32);
+                    Motion::Along {
+                        d,
+                        samples: vec![(t - 25.0, s0 - 25.0 * v), (t + 25.0, s0 + 25.0 * v)],
+                    }
+                }
+            };
+            let (size, colour) = match class {
+                ObjectClass::Car => (CAR_SIZE, pick(rng, &CAR_COLOURS)),
+                ObjectClass::Cyclist => (CYCLIST_SIZE, pick(rng, &CLOTH_COLOURS)),
+                ObjectClass::Pedestrian => (PEDESTRIAN_SIZE, pick(rng, &CLOTH_COLOURS)),
+            };
+            add(&mut agents, class, size, colour, motion);
+        }
+    }
+    agents
+}
+
+/// A car in the ego lane, driving ahead of the ego for a while: it closes in
+/// from far ahead, follows at a varying gap, and pulls away again.
+fn lead_car(rng: &mut dyn RngCore, ego: &EgoTimeline, start: f32, end: f32) -> Motion {
+    let duration = rng.random_range(15.0..40.0f32);
+    let gap = rng.random_range(14.0..28.0f32);
+    let phase = rng.random_range(0.0..std::f32::consts::TAU);
+    let samples = (0..=(duration * 2.0) as usize)
+        .map(|k| {
+            let t = start + k as f32 * 0.5;
+            let ramp_in = (1.0 - (t - start) / 5.0).clamp(0.0, 1.0);
+            let ramp_out = (1.0 - (start + duration - t) / 5.0).clamp(0.0, 1.0);
+            let g = gap + 3.0 * (0.2 * t + phase).sin() + 60.0 * (ramp_in + ramp_out);
+            (t, ego.s_at(t.clamp(0.0, end)) + g)
+        })
+        .collect();
+    Motion::Along { d: 0.0, samples }
+}

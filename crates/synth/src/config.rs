@@ -1,0 +1,410 @@
+//! What to generate: [`SynthConfig`], read from TOML (every field has a
+//! default; unknown fields are errors). The default is the default dataset:
+//! sequences 00-10, 200 frames each, slices of the real trajectories chosen
+//! for their turns, every scenario present and changing along sequences.
+
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+
+use fusenav_kitti::sidecar::{Light, Traffic, Weather};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Result, SynthError};
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SynthConfig {
+    pub seed: u64,
+    /// The KITTI odometry root whose `poses/NN.txt` and `sequences/NN/times.txt`
+    /// the `kitti` sequences drive. Relative paths are relative to the working
+    /// directory; a caller may set it (the command line, the fixtures).
+    pub kitti_odometry: Option<PathBuf>,
+    pub camera: CameraConfig,
+    pub lidar: LidarConfig,
+    #[serde(rename = "sequence")]
+    pub sequences: Vec<SequenceConfig>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CameraConfig {
+    /// Image size as a factor of KITTI's 1242x375 (the calibration follows).
+    pub scale: f64,
+    /// Factor on the sensor noise of each light condition (0 for none).
+    pub noise: f32,
+}
+
+impl Default for CameraConfig {
+    fn default() -> Self {
+        Self {
+            scale: 1.0,
+            noise: 1.0,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LidarConfig {
+    /// Beams, spread as the HDL-64E's two blocks over +2..-24.9 degrees.
+    pub beams: usize,
+    /// Firings per revolution. The HDL-64E at 10 Hz fires about 2000 times;
+    /// the default is half that, which halves the dataset on disk (about 65k
+    /// points a scan, still four times the network's largest point budget).
+    pub azimuth_steps: usize,
+    pub max_range_m: f32,
+    /// Standard deviation of the range noise in clear air.
+    pub range_noise_m: f32,
+}
+
+impl Default for LidarConfig {
+    fn default() -> Self {
+        Self {
+            beams: 64,
+            azimuth_steps: 1024,
+            max_range_m: 120.0,
+            range_noise_m: 0.02,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TrajectorySource {
+    /// A slice of a real KITTI odometry trajectory.
+    Kitti,
+    /// A seeded road and driver.
+    Procedural,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SequenceConfig {
+    /// The output sequence, `sequences/{id}`.
+    pub id: String,
+    pub source: TrajectorySource,
+    /// The KITTI sequence driven (defaults to `id`).
+    pub kitti_sequence: Option<String>,
+    /// First frame of the slice of the KITTI trajectory.
+    pub start_frame: usize,
+    pub frames: usize,
+    /// Scenario changes, in frame order, the first at frame 0.
+    #[serde(rename = "scenario")]
+    pub scenarios: Vec<ScenarioChange>,
+}
+
+impl Default for SequenceConfig {
+    fn default() -> Self {
+        Self {
+            id: "00".into(),
+            source: TrajectorySource::Kitti,
+            kitti_sequence: None,
+            start_frame: 0,
+            frames: 200,
+            scenarios: vec![ScenarioChange::default()],
+        }
+    }
+}
+
+/// Light, weather and traffic from frame `from_frame` on.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ScenarioChange {
+    pub from_frame: usize,
+    pub light: Light,
+    pub weather: Weather,
+    /// 1..=5 for fog, rain and snow; ignored (0) for clear weather.
+    pub severity: u8,
+    pub traffic: Traffic,
+}
+
+impl Default for ScenarioChange {
+    fn default() -> Self {
+        Self {
+            from_frame: 0,
+            light: Light::Day,
+            weather: Weather::Clear,
+            severity: 0,
+            traffic: Traffic::Normal,
+        }
+    }
+}
+
+/// The conditions of one frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Scenario {
+    pub light: Light,
+    pub weather: Weather,
+    pub severity: u8,
+    pub traffic: Traffic,
+}
+
+impl SequenceConfig {
+    pub fn kitti_sequence(&self) -> &str {
+        self.kitti_sequence.as_deref().unwrap_or(&self.id)
+    }
+
+    /// The scenario in force at `frame`.
+    pub fn scenario_at(&self, frame: usize) -> Scenario {
+        let change = self
+            .scenarios
+            .iter()
+            .rev()
+            .find(|c| c.from_frame <= frame)
+            .copied()
+            .unwrap_or_default();
+        let severity = if change.weather == Weather::Clear {
+            0
+        } else {
+            change.severity.clamp(1, 5)
+        };
+        Scenario {
+            light: change.light,
+            weather: change.weather,
+            severity,
+            traffic: change.traffic,
+        }
+    }
+}
+
+fn change(
+    from_frame: usize,
+    light: Light,
+    weather: Weather,
+    severity: u8,
+    traffic: Traffic,
+) -> ScenarioChange {
+    ScenarioChange {
+        from_frame,
+        light,
+        weather,
+        severity,
+        traffic,
+    }
+}
+
+impl Default for SynthConfig {
+    fn default() -> Self {
+        use Light::{Day, Dusk, Night};
+        use Traffic::{Dense, Normal};
+        use Weather::{Clear, Fog, Rain, Snow};
+        // (sequence, first frame, scenario changes): slices with turns in them.
+        let plan: [(&str, usize, Vec<ScenarioChange>); 11] = [
+            (
+                "00",
+                3250,
+                vec![
+                    change(0, Day, Clear, 0, Normal),
+                    change(100, Day, Rain, 3, Normal),
+                ],
+            ),
+            (
+                "01",
+                880,
+                vec![
+                    change(0, Dusk, Clear, 0, Normal),
+                    change(120, Night, Clear, 0, Normal),
+                ],
+            ),
+            (
+                "02",
+                380,
+                vec![
+                    change(0, Day, Clear, 0, Dense),
+                    change(140, Day, Fog, 2, Dense),
+                ],
+            ),
+            (
+                "03",
+                50,
+                vec![
+                    change(0, Night, Clear, 0, Normal),
+                    change(100, Night, Rain, 2, Normal),
+                ],
+            ),
+            (
+                "04",
+                30,
+                vec![
+                    change(0, Day, Fog, 3, Normal),
+                    change(120, Day, Fog, 1, Normal),
+                ],
+            ),
+            ("05", 360, vec![change(0, Dusk, Rain, 2, Normal)]),
+            (
+                "06",
+                170,
+                vec![
+                    change(0, Day, Snow, 2, Normal),
+                    change(100, Day, Snow, 4, Normal),
+                ],
+            ),
+            (
+                "07",
+                0,
+                vec![
+                    change(0, Day, Clear, 0, Dense),
+                    change(120, Dusk, Clear, 0, Normal),
+                ],
+            ),
+            (
+                "08",
+                2460,
+                vec![
+                    change(0, Day, Clear, 0, Normal),
+                    change(70, Day, Fog, 3, Normal),
+                    change(140, Night, Clear, 0, Dense),
+                ],
+            ),
+            (
+                "09",
+                930,
+                vec![
+                    change(0, Day, Clear, 0, Normal),
+                    change(100, Night, Clear, 0, Normal),
+                ],
+            ),
+            (
+                "10",
+                710,
+                vec![
+                    change(0, Dusk, Snow, 2, Normal),
+                    change(100, Day, Clear, 0, Dense),
+                ],
+            ),
+        ];
+        Self {
+            seed: 2012,
+            kitti_odometry: None,
+            camera: CameraConfig::default(),
+            lidar: LidarConfig::default(),
+            sequences: plan
+                .into_iter()
+                .map(|(id, start_frame, scenarios)| SequenceConfig {
+                    id: id.into(),
+                    start_frame,
+                    scenarios,
+                    ..SequenceConfig::default()
+                })
+                .collect(),
+        }
+    }
+}
+
+impl SynthConfig {
+    /// Parses and checks a TOML config; `path` names it in errors.
+    pub fn from_toml(path: &Path, text: &str) -> Result<Self> {
+        let config: Self = toml::from_str(text).map_err(|e| SynthError::Config {
+            path: path.to_path_buf(),
+            what: e.to_string(),
+        })?;
+        config.validate().map_err(|what| SynthError::Config {
+            path: path.to_path_buf(),
+            what,
+        })?;
+        Ok(config)
+    }
+
+    pub fn read(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| SynthError::io(path, e))?;
+        Self::from_toml(path, &text)
+    }
+
+    /// Checks what serde cannot: sizes, ids, scenario order.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        if !(0.05..=4.0).contains(&self.camera.scale) {
+            return Err(format!(
+                "camera.scale {} is outside 0.05..=4",
+                self.camera.scale
+            ));
+        }
+        if self.lidar.beams == 0 || self.lidar.azimuth_steps == 0 || self.lidar.max_range_m <= 1.0 {
+            return Err("lidar needs beams > 0, azimuth_steps > 0 and max_range_m > 1".into());
+        }
+        let mut ids = HashSet::new();
+        for s in &self.sequences {
+            if s.id.is_empty()
+                || !s.id.chars().all(|c| c.is_ascii_alphanumeric())
+                || !ids.insert(&s.id)
+            {
+                return Err(format!(
+                    "sequence id `{}` is empty, not alphanumeric or used twice",
+                    s.id
+                ));
+            }
+            if s.frames < 2 {
+                return Err(format!("sequence {}: needs at least 2 frames", s.id));
+            }
+            let ordered = s
+                .scenarios
+                .windows(2)
+                .all(|w| w[0].from_frame < w[1].from_frame);
+            if s.scenarios.first().is_none_or(|c| c.from_frame != 0) || !ordered {
+                return Err(format!(
+                    "sequence {}: scenarios must start at frame 0 and come in frame order",
+                    s.id
+                ));
+            }
+            if s.scenarios.iter().any(|c| c.severity > 5) {
+                return Err(format!("sequence {}: severity is 0..=5", s.id));
+            }
+        }
+        Ok(())
+    }
+
+    pub fn total_frames(&self) -> usize {
+        self.sequences.iter().map(|s| s.frames).sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn repo_config(name: &str) -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../configs")
+            .join(name)
+    }
+
+    #[test]
+    fn the_default_config_file_is_the_default() {
+        let path = repo_config("synth_default.toml");
+        let mut config = SynthConfig::read(&path).unwrap();
+        assert!(config
+            .kitti_odometry
+            .as_ref()
+            .is_some_and(|p| p.is_relative()));
+        config.kitti_odometry = None;
+        assert_eq!(config, SynthConfig::default());
+        let quick = SynthConfig::read(&repo_config("synth_quick.toml")).unwrap();
+        assert!(
+            quick.total_frames() < 200 && quick.kitti_odometry.is_some_and(|p| p.is_relative())
+        );
+    }
+
+    #[test]
+    fn rejects_unknown_fields_and_bad_scenarios() {
+        let err = SynthConfig::from_toml(Path::new("c.toml"), "seed = 1\ncolour = 3\n")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.starts_with("c.toml: ") && err.contains("colour"),
+            "{err}"
+        );
+        let text = "[[sequence]]\nid = \"00\"\n[[sequence.scenario]]\nfrom_frame = 5\n";
+        let err = SynthConfig::from_toml(Path::new("c.toml"), text)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("must start at frame 0"), "{err}");
+    }
+
+    #[test]
+    fn scenarios_change_at_their_frames() {
+        let config = SynthConfig::default();
+        let s = &config.sequences[0];
+        assert_eq!(s.scenario_at(99).weather, Weather::Clear);
+        assert_eq!(s.scenario_at(100).weather, Weather::Rain);
+        assert_eq!(s.scenario_at(100).severity, 3);
+    }
+}

@@ -1,0 +1,467 @@
+//! The road network: polylines on the ground with one cross-section, a grid
+//! of their segments for "which road is here" queries, and a height raster of
+//! the ground they define, intersected by rays with Newton steps.
+
+use crate::geometry::{Ray, V3};
+
+/// Road polylines are resampled to vertices this far apart.
+pub const VERTEX_SPACING_M: f32 = 2.0;
+const GRID_CELL_M: f32 = 8.0;
+const HEIGHT_CELL_M: f32 = 2.0;
+const NEWTON_STEPS: usize = 5;
+/// How close to the ground a ray's hit must come.
+pub const GROUND_TOLERANCE_M: f32 = 0.01;
+/// How far beyond the roads the ground extends (the camera's far field).
+const WORLD_MARGIN_M: f32 = 200.0;
+pub const CURB_WIDTH_M: f32 = 0.15;
+pub const CURB_HEIGHT_M: f32 = 0.12;
+
+/// The cross-section of every road, as lateral offsets from its reference
+/// line (positive to the left): for the ego road that line is the driven path,
+/// so the ego keeps right, with a parking lane to its right.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Profile {
+    pub right_edge: f32,
+    pub left_edge: f32,
+    /// The dashed line between the two directions.
+    pub centre_line: f32,
+    /// The solid line between the ego lane and the parking lane.
+    pub parking_line: f32,
+    pub sidewalk: f32,
+}
+
+pub const PROFILE: Profile = Profile {
+    right_edge: -4.2,
+    left_edge: 5.4,
+    centre_line: 1.75,
+    parking_line: -1.95,
+    sidewalk: 2.6,
+};
+
+impl Profile {
+    pub fn zone(&self, d: f32) -> Zone {
+        if (self.right_edge..=self.left_edge).contains(&d) {
+            Zone::Asphalt
+        } else if (self.right_edge - CURB_WIDTH_M..=self.left_edge + CURB_WIDTH_M).contains(&d) {
+            Zone::Curb
+        } else if (self.right_edge - CURB_WIDTH_M - self.sidewalk
+            ..=self.left_edge + CURB_WIDTH_M + self.sidewalk)
+            .contains(&d)
+        {
+            Zone::Sidewalk
+        } else {
+            Zone::Verge
+        }
+    }
+
+    /// [`zone`](Self::zone) from the squared distance to the reference line
+    /// and the side it is on.
+    pub fn zone_squared(&self, dist2: f32, left: bool) -> Zone {
+        let edge = if left {
+            self.left_edge
+        } else {
+            -self.right_edge
+        };
+        if dist2 <= edge * edge {
+            Zone::Asphalt
+        } else if dist2 <= (edge + CURB_WIDTH_M).powi(2) {
+            Zone::Curb
+        } else if dist2 <= (edge + CURB_WIDTH_M + self.sidewalk).powi(2) {
+            Zone::Sidewalk
+        } else {
+            Zone::Verge
+        }
+    }
+
+    /// Lateral offset of a sidewalk's outer edge on the left (+1) or right (-1) side.
+    pub fn outer_edge(&self, side: f32) -> f32 {
+        if side > 0.0 {
+            self.left_edge + CURB_WIDTH_M + self.sidewalk
+        } else {
+            self.right_edge - CURB_WIDTH_M - self.sidewalk
+        }
+    }
+}
+
+/// What the ground is; the order is the priority where roads overlap.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Zone {
+    Asphalt,
+    Curb,
+    Sidewalk,
+    Verge,
+}
+
+#[derive(Clone, Debug)]
+pub struct Road {
+    /// Vertices on the ground (z is the ground height).
+    pub points: Vec<V3>,
+    /// Arc length at each vertex.
+    pub s: Vec<f32>,
+}
+
+impl Road {
+    /// Resamples a polyline (at least two distinct points) every [`VERTEX_SPACING_M`].
+    pub fn from_polyline(points: &[V3]) -> Self {
+        let mut cumulative = vec![0.0f32];
+        for w in points.windows(2) {
+            let last = cumulative[cumulative.len() - 1];
+            cumulative.push(last + (w[1] - w[0]).xy().norm());
+        }
+        let length = cumulative[cumulative.len() - 1];
+        let n = ((length / VERTEX_SPACING_M).ceil() as usize).max(1);
+        let mut out = Vec::with_capacity(n + 1);
+        let mut k = 0;
+        for i in 0..=n {
+            let s = length * i as f32 / n as f32;
+            while k + 2 < cumulative.len() && cumulative[k + 1] < s {
+                k += 1;
+            }
+            let span = (cumulative[k + 1] - cumulative[k]).max(1e-6);
+            let f = ((s - cumulative[k]) / span).clamp(0.0, 1.0);
+            out.push(points[k] + (points[k + 1] - points[k]) * f);
+        }
+        let s = (0..=n).map(|i| length * i as f32 / n as f32).collect();
+        Self { points: out, s }
+    }
+
+    pub fn length(&self) -> f32 {
+        self.s[self.s.len() - 1]
+    }
+
+    /// Position on the reference line and heading (radians) at arc length `s`
+    /// (clamped to the road).
+    pub fn sample(&self, s: f32) -> (V3, f32) {
+        let s = s.clamp(0.0, self.length());
+        let k = self
+            .s
+            .partition_point(|&x| x <= s)
+            .clamp(1, self.s.len() - 1)
+            - 1;
+        let (a, b) = (self.points[k], self.points[k + 1]);
+        let f = (s - self.s[k]) / (self.s[k + 1] - self.s[k]).max(1e-6);
+        let dir = b - a;
+        (a + dir * f, dir.y.atan2(dir.x))
+    }
+
+    /// The point at arc length `s` and lateral offset `d` (positive left).
+    pub fn offset_point(&self, s: f32, d: f32) -> (V3, f32) {
+        let (p, heading) = self.sample(s);
+        (p + V3::new(-heading.sin(), heading.cos(), 0.0) * d, heading)
+    }
+}
+
+/// A ground point's relation to the nearest road.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RoadSample {
+    pub zone: Zone,
+    pub road: usize,
+    /// Lateral offset from the road's reference line, positive left.
+    pub d: f32,
+    /// Arc length along that road.
+    pub s: f32,
+    pub height: f32,
+}
+
+#[derive(Clone, Debug)]
+struct Grid {
+    origin: [f32; 2],
+    cell: f32,
+    nx: usize,
+    ny: usize,
+}
+
+impl Grid {
+    fn cell_of(&self, x: f32, y: f32) -> (usize, usize) {
+        let cx = ((x - self.origin[0]) / self.cell)
+            .floor()
+            .clamp(0.0, (self.nx - 1) as f32) as usize;
+        let cy = ((y - self.origin[1]) / self.cell)
+            .floor()
+            .clamp(0.0, (self.ny - 1) as f32) as usize;
+        (cx, cy)
+    }
+
+    fn node_xy(&self, ix: usize, iy: usize) -> (f32, f32) {
+        (
+            self.origin[0] + ix as f32 * self.cell,
+            self.origin[1] + iy as f32 * self.cell,
+        )
+    }
+}
+
+/// One segment of a road, laid out for the nearest-road search.
+#[derive(Clone, Debug)]
+struct Segment {
+    a: V3,
+    ab: [f32; 2],
+    inv_len2: f32,
+    length: f32,
+    dz: f32,
+    s0: f32,
+    road: u32,
+}
+
+#[derive(Clone, Debug)]
+pub struct RoadNetwork {
+    pub roads: Vec<Road>,
+    segments: Vec<Segment>,
+    grid: Grid,
+    /// Segments near each grid cell, as ranges into `cell_segments`.
+    cell_start: Vec<u32>,
+    cell_segments: Vec<u32>,
+    heights: Grid,
+    height_values: Vec<f32>,
+}
+
+impl RoadNetwork {
+    /// Needs at least one road.
+    pub fn new(roads: Vec<Road>) -> Self {
+        let segments: Vec<Segment> = roads
+            .iter()
+            .enumerate()
+            .flat_map(|(r, road)| {
+                (0..road.points.len() - 1).map(move |i| {
+                    let (a, b) = (road.points[i], road.points[i + 1]);
+                    let ab = [b.x - a.x, b.y - a.y];
+                    let len2 = (ab[0] * ab[0] + ab[1] * ab[1]).max(1e-9);
+                    Segment {
+                        a,
+                        ab,
+                        inv_len2: 1.0 / len2,
+                        length: len2.sqrt(),
+                        dz: b.z - a.z,
+                        s0: road.s[i],
+                        road: r as u32,
+                    }
+                })
+            })
+            .collect();
+        let (mut min, mut max) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
+        for p in roads.iter().flat_map(|r| &r.points) {
+            min = [min[0].min(p.x), min[1].min(p.y)];
+            max = [max[0].max(p.x), max[1].max(p.y)];
+        }
+        let origin = [min[0] - WORLD_MARGIN_M, min[1] - WORLD_MARGIN_M];
+        let size = [
+            max[0] - min[0] + 2.0 * WORLD_MARGIN_M,
+            max[1] - min[1] + 2.0 * WORLD_MARGIN_M,
+        ];
+        let grid = Grid {
+            origin,
+            cell: GRID_CELL_M,
+            nx: (size[0] / GRID_CELL_M).ceil() as usize + 1,
+            ny: (size[1] / GRID_CELL_M).ceil() as usize + 1,
+        };
+        // A segment is a candidate for every cell within reach of its sidewalks.
+        let reach = PROFILE.outer_edge(1.0).max(-PROFILE.outer_edge(-1.0)) + 1.0;
+        let mut per_cell: Vec<Vec<u32>> = vec![Vec::new(); grid.nx * grid.ny];
+        for (k, seg) in segments.iter().enumerate() {
+            let (a, b) = (seg.a, seg.a + V3::new(seg.ab[0], seg.ab[1], seg.dz));
+            let (x0, y0) = grid.cell_of(a.x.min(b.x) - reach, a.y.min(b.y) - reach);
+            let (x1, y1) = grid.cell_of(a.x.max(b.x) + reach, a.y.max(b.y) + reach);
+            for cy in y0..=y1 {
+                for cx in x0..=x1 {
+                    per_cell[cy * grid.nx + cx].push(k as u32);
+                }
+            }
+        }
+        let mut cell_start = Vec::with_capacity(per_cell.len() + 1);
+        let mut cell_segments = Vec::new();
+        for list in &per_cell {
+            cell_start.push(cell_segments.len() as u32);
+            cell_segments.extend_from_slice(list);
+        }
+        cell_start.push(cell_segments.len() as u32);
+        let heights = Grid {
+            origin,
+            cell: HEIGHT_CELL_M,
+            nx: (size[0] / HEIGHT_CELL_M).ceil() as usize + 2,
+            ny: (size[1] / HEIGHT_CELL_M).ceil() as usize + 2,
+        };
+        let mut network = Self {
+            roads,
+            segments,
+            grid,
+            cell_start,
+            cell_segments,
+            heights,
+            height_values: Vec::new(),
+        };
+        network.height_values = network.ground_heights();
+        network
+    }
+
+    /// The ground height at every node of the height raster: that of the
+    /// nearest road (the nearest segment over all roads far from any road).
+    fn ground_heights(&self) -> Vec<f32> {
+        let h = &self.heights;
+        let mut values = Vec::with_capacity(h.nx * h.ny);
+        let mut far_cache: Vec<Option<f32>> = vec![None; self.grid.nx * self.grid.ny];
+        for iy in 0..h.ny {
+            for ix in 0..h.nx {
+                let (x, y) = h.node_xy(ix, iy);
+                let near = self.candidates(x, y).iter().copied();
+                let height = match self.nearest(x, y, None, near) {
+                    Some(sample) => sample.height,
+                    None => {
+                        let (cx, cy) = self.grid.cell_of(x, y);
+                        *far_cache[cy * self.grid.nx + cx].get_or_insert_with(|| {
+                            let (gx, gy) = self.grid.node_xy(cx, cy);
+                            let all = 0..self.segments.len() as u32;
+                            self.nearest(gx, gy, None, all).map_or(0.0, |s| s.height)
+                        })
+                    }
+                };
+                values.push(height);
+            }
+        }
+        values
+    }
+
+    fn candidates(&self, x: f32, y: f32) -> &[u32] {
+        let (cx, cy) = self.grid.cell_of(x, y);
+        let c = cy * self.grid.nx + cx;
+        &self.cell_segments[self.cell_start[c] as usize..self.cell_start[c + 1] as usize]
+    }
+
+    /// The best sample over `segments`: lowest zone first, then nearest.
+    /// Candidates are compared by squared distance; only the winner's
+    /// offset and arc length are worked out.
+    fn nearest(
+        &self,
+        x: f32,
+        y: f32,
+        exclude_road: Option<usize>,
+        segments: impl Iterator<Item = u32>,
+    ) -> Option<RoadSample> {
+        let mut best: Option<(Zone, f32, &Segment, f32, bool)> = None;
+        for k in segments {
+            let seg = &self.segments[k as usize];
+            if exclude_road == Some(seg.road as usize) {
+                continue;
+            }
+            let (px, py) = (x - seg.a.x, y - seg.a.y);
+            let f = ((px * seg.ab[0] + py * seg.ab[1]) * seg.inv_len2).clamp(0.0, 1.0);
+            let (ex, ey) = (px - seg.ab[0] * f, py - seg.ab[1] * f);
+            let dist2 = ex * ex + ey * ey;
+            let left = seg.ab[0] * py - seg.ab[1] * px >= 0.0;
+            let zone = PROFILE.zone_squared(dist2, left);
+            if best.is_none_or(|(z, d2, ..)| (zone, dist2) < (z, d2)) {
+                best = Some((zone, dist2, seg, f, left));
+            }
+        }
+        best.map(|(zone, dist2, seg, f, left)| {
+            let dist = dist2.sqrt();
+            RoadSample {
+                zone,
+                road: seg.road as usize,
+                d: if left { dist } else { -dist },
+                s: seg.s0 + f * seg.length,
+                height: seg.a.z + seg.dz * f,
+            }
+        })
+    }
+
+    /// The road zone at (x, y): `None` where no road reaches (verge).
+    pub fn query(&self, x: f32, y: f32) -> Option<RoadSample> {
+        self.query_excluding(x, y, None)
+    }
+
+    /// As [`query`](Self::query), ignoring one road.
+    pub fn query_excluding(
+        &self,
+        x: f32,
+        y: f32,
+        exclude_road: Option<usize>,
+    ) -> Option<RoadSample> {
+        let near = self.candidates(x, y).iter().copied();
+        self.nearest(x, y, exclude_road, near)
+            .filter(|s| s.zone != Zone::Verge)
+    }
+
+    /// Ground height at (x, y) and its gradient, bilinear in the raster.
+    pub fn height(&self, x: f32, y: f32) -> (f32, [f32; 2]) {
+        let h = &self.heights;
+        let fx = ((x - h.origin[0]) / h.cell).clamp(0.0, (h.nx - 2) as f32);
+        let fy = ((y - h.origin[1]) / h.cell).clamp(0.0, (h.ny - 2) as f32);
+        let (ix, iy) = (fx.floor() as usize, fy.floor() as usize);
+        let (tx, ty) = (fx - ix as f32, fy - iy as f32);
+        let at = |dx: usize, dy: usize| self.height_values[(iy + dy) * h.nx + ix + dx];
+        let (h00, h10, h01, h11) = (at(0, 0), at(1, 0), at(0, 1), at(1, 1));
+        let bottom = h00 + (h10 - h00) * tx;
+        let top = h01 + (h11 - h01) * tx;
+        let gx = ((h10 - h00) * (1.0 - ty) + (h11 - h01) * ty) / h.cell;
+        let gy = (top - bottom) / h.cell;
+        (bottom + (top - bottom) * ty, [gx, gy])
+    }
+
+    /// Where a ray meets the ground before `t_max`, and the ground's
+    /// gradient there (Newton steps on the height raster, from the plane
+    /// under the ray's origin, until within [`GROUND_TOLERANCE_M`]).
+    pub fn intersect_ground(&self, ray: &Ray, t_max: f32) -> Option<(f32, [f32; 2])> {
+        if ray.dir.z > -1e-4 {
+            return None;
+        }
+        let (h0, _) = self.height(ray.origin.x, ray.origin.y);
+        let mut t = (h0 - ray.origin.z) / ray.dir.z;
+        for _ in 0..NEWTON_STEPS {
+            if !(0.0..t_max * 1.5).contains(&t) {
+                return None;
+            }
+            let p = ray.at(t);
+            let (h, g) = self.height(p.x, p.y);
+            let f = p.z - h;
+            if f.abs() < GROUND_TOLERANCE_M {
+                return (t < t_max).then_some((t, g));
+            }
+            let slope = ray.dir.z - (g[0] * ray.dir.x + g[1] * ray.dir.y);
+            if slope > -1e-4 {
+                return None;
+            }
+            t -= f / slope;
+        }
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn straight_climb() -> RoadNetwork {
+        let pts: Vec<V3> = (0..=50)
+            .map(|i| V3::new(i as f32 * 4.0, 0.0, i as f32 * 0.2))
+            .collect();
+        RoadNetwork::new(vec![Road::from_polyline(&pts)])
+    }
+
+    #[test]
+    fn zones_follow_the_cross_section() {
+        let net = straight_climb();
+        let on_lane = net.query(50.0, 0.5).unwrap();
+        assert_eq!(on_lane.zone, Zone::Asphalt);
+        assert!((on_lane.d - 0.5).abs() < 1e-4 && (on_lane.s - 50.0).abs() < 1e-3);
+        assert!((on_lane.height - 2.5).abs() < 1e-4);
+        assert_eq!(
+            net.query(50.0, PROFILE.right_edge - 1.0).unwrap().zone,
+            Zone::Sidewalk
+        );
+        assert_eq!(net.query(50.0, -20.0), None);
+        let (p, heading) = net.roads[0].offset_point(20.0, 2.0);
+        assert!((p - V3::new(20.0, 2.0, 1.0)).norm() < 1e-4 && heading.abs() < 1e-6);
+    }
+
+    #[test]
+    fn rays_meet_a_sloping_ground() {
+        let net = straight_climb();
+        // Ground rises 5 cm a metre; a ray from 1.73 m above x = 20 looks ahead and down.
+        let ray = Ray::new(V3::new(20.0, 0.0, 1.0 + 1.73), V3::new(1.0, 0.0, -0.05));
+        let (t, _) = net.intersect_ground(&ray, 200.0).unwrap();
+        let p = ray.at(t);
+        // z = 2.73 - 0.05 x' = 1 + 0.05 x'  ->  x' = 17.3 m ahead.
+        assert!((p.x - 37.3).abs() < 0.05, "{p:?}");
+        let up = Ray::new(V3::new(20.0, 0.0, 3.0), V3::new(1.0, 0.0, 0.2));
+        assert!(net.intersect_ground(&up, 200.0).is_none());
+    }
+}

@@ -1,0 +1,161 @@
+//! The world a sequence is rendered in (ground, static scenery in one BVH,
+//! agents with their own trajectories), and its state at one frame: the
+//! agents' shapes at that time in a small BVH of their own.
+
+use fusenav_kitti::sidecar::ObjectClass;
+
+use crate::agents::Agent;
+use crate::bvh::{Bvh, HasShape};
+use crate::geometry::{Ray, Shape, ShapeHit, V3};
+use crate::materials::Material;
+use crate::road::{RoadNetwork, RoadSample};
+
+/// Object id of the ground and the sky in id buffers.
+pub const NO_OBJECT: u32 = 0;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Primitive {
+    pub shape: Shape,
+    pub material: Material,
+    /// The object this shape belongs to (several shapes make one car).
+    pub object: u32,
+}
+
+impl HasShape for Primitive {
+    fn shape(&self) -> &Shape {
+        &self.shape
+    }
+}
+
+/// A parked car: listed in the sidecar like the moving ones.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ParkedCar {
+    pub id: u32,
+    pub center: V3,
+    pub size: V3,
+    pub yaw: f32,
+}
+
+#[derive(Debug)]
+pub struct World {
+    pub roads: RoadNetwork,
+    pub statics: Bvh<Primitive>,
+    /// Street-lamp heads, lit at night.
+    pub lamps: Vec<V3>,
+    pub parked: Vec<ParkedCar>,
+    pub agents: Vec<Agent>,
+}
+
+/// One agent's state at a frame time, in the world frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AgentState {
+    pub id: u32,
+    pub class: ObjectClass,
+    /// Centre of the box.
+    pub center: V3,
+    pub size: V3,
+    pub yaw: f32,
+    pub velocity: V3,
+}
+
+pub enum HitKind<'a> {
+    Ground(Option<RoadSample>),
+    Object(&'a Primitive, ShapeHit),
+}
+
+pub struct Hit<'a> {
+    pub t: f32,
+    pub point: V3,
+    pub normal: V3,
+    pub kind: HitKind<'a>,
+}
+
+impl Hit<'_> {
+    pub fn object(&self) -> u32 {
+        match self.kind {
+            HitKind::Ground(_) => NO_OBJECT,
+            HitKind::Object(p, _) => p.object,
+        }
+    }
+}
+
+pub struct FrameScene<'w> {
+    pub world: &'w World,
+    pub dynamic: Bvh<Primitive>,
+    pub agents: Vec<AgentState>,
+}
+
+impl<'w> FrameScene<'w> {
+    /// The world at `time_s` seconds into the sequence.
+    pub fn at(world: &'w World, time_s: f32) -> Self {
+        let mut agents = Vec::new();
+        let mut shapes = Vec::new();
+        for agent in &world.agents {
+            if let Some(state) = agent.state(&world.roads, time_s) {
+                shapes.extend(agent.primitives(&state));
+                agents.push(state);
+            }
+        }
+        Self {
+            world,
+            dynamic: Bvh::build(shapes),
+            agents,
+        }
+    }
+
+    /// The nearest surface a ray meets before `t_max`.
+    pub fn cast(&self, ray: &Ray, t_max: f32) -> Option<Hit<'_>> {
+        let mut best: Option<Hit> = None;
+        let mut limit = t_max;
+        if let Some((t, g)) = self.world.roads.intersect_ground(ray, limit) {
+            limit = t;
+            let point = ray.at(t);
+            best = Some(Hit {
+                t,
+                point,
+                normal: V3::new(-g[0], -g[1], 1.0).normalize(),
+                kind: HitKind::Ground(None),
+            });
+        }
+        for bvh in [&self.world.statics, &self.dynamic] {
+            if let Some((prim, hit)) = bvh.closest(ray, limit) {
+                limit = hit.t;
+                best = Some(Hit {
+                    t: hit.t,
+                    point: ray.at(hit.t),
+                    normal: hit.normal,
+                    kind: HitKind::Object(prim, hit),
+                });
+            }
+        }
+        // Only ground that is seen needs its road zone.
+        if let Some(Hit {
+            point,
+            kind: HitKind::Ground(sample),
+            ..
+        }) = &mut best
+        {
+            *sample = self.world.roads.query(point.x, point.y);
+        }
+        best
+    }
+
+    /// Whether anything but the ground blocks the ray before `t_max`.
+    pub fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
+        self.world.statics.any(ray, t_max) || self.dynamic.any(ray, t_max)
+    }
+
+    /// Whether a static or a moving object stands on the ground at (x, y)
+    /// between `low` and `high` metres above it: (static, dynamic).
+    pub fn occupied(&self, x: f32, y: f32, low: f32, high: f32) -> (bool, bool) {
+        let (ground, _) = self.world.roads.height(x, y);
+        let ray = Ray {
+            origin: V3::new(x, y, ground + high),
+            dir: V3::new(0.0, 0.0, -1.0),
+        };
+        (
+            self.world.statics.any(&ray, high - low),
+            self.dynamic.any(&ray, high - low),
+        )
+    }
+}

@@ -1,0 +1,198 @@
+//! One sequence ready to render: its trajectory, the world laid out around
+//! it with its agents, the sensor rig, and everything a frame needs.
+
+use fusenav_core::Pose;
+use fusenav_kitti::sidecar::{BevGrid, FrameRecord};
+use fusenav_kitti::{Calibration, Scan};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::agents::{spawn_agents, EgoTimeline};
+use crate::bev::{bev_grid, object_boxes};
+use crate::bvh::Bvh;
+use crate::calib::{kitti_calibration, scaled_size};
+use crate::camera::{render, world_from_ego, CameraModel, Render};
+use crate::config::{SequenceConfig, SynthConfig, TrajectorySource};
+use crate::error::{Result, SynthError};
+use crate::layout::lay_out;
+use crate::lidar::scan;
+use crate::light::{EgoAxes, Environment};
+use crate::noise::hash;
+use crate::scene::{FrameScene, World};
+use crate::trajectory::Trajectory;
+
+/// Streams of randomness drawn from a frame's seed.
+const CAMERA_STREAM: u64 = 1;
+const LIDAR_STREAM: u64 = 2;
+
+/// Everything generated for one frame.
+pub struct FrameOutput {
+    pub render: Render,
+    pub scan: Scan,
+    pub bev: BevGrid,
+    pub record: FrameRecord,
+}
+
+pub struct SequenceRenderer<'c> {
+    pub config: &'c SynthConfig,
+    pub sequence: &'c SequenceConfig,
+    pub calibration: Calibration,
+    pub camera: CameraModel,
+    pub trajectory: Trajectory,
+    pub world: World,
+    seed: u64,
+    sun_azimuth: f32,
+}
+
+/// A sequence's seed: the config's seed mixed with the sequence id, so that
+/// adding or reordering sequences changes none of the others.
+pub fn sequence_seed(config_seed: u64, id: &str) -> u64 {
+    id.bytes().fold(hash(config_seed, 0x5EED, 0), |h, b| {
+        hash(h, u64::from(b), 1)
+    })
+}
+
+impl<'c> SequenceRenderer<'c> {
+    pub fn new(config: &'c SynthConfig, sequence: &'c SequenceConfig) -> Result<Self> {
+        let size = scaled_size(config.camera.scale);
+        let calibration = kitti_calibration(size)?;
+        let camera = CameraModel::new(&calibration, size).ok_or_else(|| {
+            SynthError::sequence(&sequence.id, "the calibration's projection is singular")
+        })?;
+        let seed = sequence_seed(config.seed, &sequence.id);
+        let trajectory = match sequence.source {
+            TrajectorySource::Kitti => {
+                let root = config.kitti_odometry.as_deref().ok_or_else(|| {
+                    SynthError::sequence(
+                        &sequence.id,
+                        "drives a KITTI trajectory, but no kitti_odometry folder is set",
+                    )
+                })?;
+                Trajectory::kitti(
+                    root,
+                    sequence.kitti_sequence(),
+                    sequence.start_frame,
+                    sequence.frames,
+                    &calibration.cam0_from_velo(),
+                )?
+            }
+            TrajectorySource::Procedural => Trajectory::procedural(seed, sequence.frames),
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let sun_azimuth = rng.random_range(0.0..std::f32::consts::TAU);
+        let layout = lay_out(&trajectory.road_line, &mut rng);
+        let times: Vec<f32> = trajectory.times.iter().map(|&t| t as f32).collect();
+        let ego = EgoTimeline {
+            times: &times,
+            s: &trajectory.ego_s,
+        };
+        let traffic_at = |t: f32| {
+            sequence
+                .scenario_at(times.partition_point(|&x| x <= t).saturating_sub(1))
+                .traffic
+        };
+        let agents = spawn_agents(&mut rng, &ego, &traffic_at);
+        let world = World {
+            roads: layout.roads,
+            statics: Bvh::build(layout.primitives),
+            lamps: layout.lamps,
+            parked: layout.parked,
+            agents,
+        };
+        Ok(Self {
+            config,
+            sequence,
+            calibration,
+            camera,
+            trajectory,
+            world,
+            seed,
+            sun_azimuth,
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.trajectory.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.trajectory.is_empty()
+    }
+
+    pub fn pose(&self, index: usize) -> &Pose {
+        &self.trajectory.velo_poses[index]
+    }
+
+    pub fn scene(&self, index: usize) -> FrameScene<'_> {
+        FrameScene::at(&self.world, self.trajectory.times[index] as f32)
+    }
+
+    pub fn environment(&self, index: usize) -> Environment {
+        let (rotation, translation) = world_from_ego(self.pose(index));
+        let ego = EgoAxes {
+            position: translation,
+            forward: rotation.column(0).into_owned(),
+            left: rotation.column(1).into_owned(),
+        };
+        Environment::new(
+            &self.sequence.scenario_at(index),
+            self.sun_azimuth,
+            &ego,
+            &self.world.lamps,
+        )
+    }
+
+    /// The sidecar record of a frame (cheap: no rendering).
+    pub fn record(&self, index: usize, scene: &FrameScene) -> FrameRecord {
+        let scenario = self.sequence.scenario_at(index);
+        let (objects, dynamic_nearby) = object_boxes(scene, self.pose(index));
+        FrameRecord {
+            index,
+            light: scenario.light,
+            weather: scenario.weather,
+            severity: scenario.severity,
+            traffic: scenario.traffic,
+            dynamic_nearby,
+            objects,
+        }
+    }
+
+    pub fn frame(&self, index: usize) -> FrameOutput {
+        let scene = self.scene(index);
+        let env = self.environment(index);
+        let pose = self.pose(index);
+        let frame_seed = hash(self.seed, index as u64, 0);
+        FrameOutput {
+            render: render(
+                &self.camera,
+                &scene,
+                &env,
+                pose,
+                self.config.camera.noise,
+                hash(frame_seed, CAMERA_STREAM, 0),
+            ),
+            scan: scan(
+                &self.config.lidar,
+                &scene,
+                &env,
+                pose,
+                hash(frame_seed, LIDAR_STREAM, 0),
+            ),
+            bev: bev_grid(&scene, pose),
+            record: self.record(index, &scene),
+        }
+    }
+
+    /// The KITTI sequence id of the source, for the sidecar.
+    pub fn source_description(&self) -> String {
+        match self.sequence.source {
+            TrajectorySource::Kitti => format!(
+                "KITTI odometry {} frames {}..{}",
+                self.sequence.kitti_sequence(),
+                self.sequence.start_frame,
+                self.sequence.start_frame + self.sequence.frames
+            ),
+            TrajectorySource::Procedural => "procedural".into(),
+        }
+    }
+}

@@ -1,0 +1,332 @@
+//! The ego's drive: a slice of a real KITTI odometry trajectory (human
+//! driving), or a seeded procedural road with a simple driver. Either way the
+//! result is Velodyne poses at the frame times plus the ground line of the
+//! road, which extends beyond the drive at both ends.
+
+use std::path::Path;
+
+use fusenav_core::se3::{cam0_pose_from_velo_pose, velo_pose_from_cam0_pose};
+use fusenav_core::Pose;
+use fusenav_kitti::poses::read_poses;
+use fusenav_kitti::times::{read_times, TimeCheck};
+use nalgebra::{Translation3, UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::error::{Result, SynthError};
+use crate::geometry::V3;
+
+/// Height of KITTI's Velodyne above the road.
+pub const SENSOR_HEIGHT_M: f32 = 1.73;
+/// Frames of the source trajectory before and after a slice that still shape the road.
+const ROAD_MARGIN_FRAMES: usize = 150;
+/// Extra road beyond each end of the drive, metres.
+const ROAD_EXTENSION_M: f32 = 80.0;
+const PROCEDURAL_DT_S: f64 = 0.1;
+
+#[derive(Clone, Debug)]
+pub struct Trajectory {
+    /// Velodyne poses in the world frame (the source's first Velodyne frame).
+    pub velo_poses: Vec<Pose>,
+    /// Seconds since the first frame of the drive.
+    pub times: Vec<f64>,
+    /// The ground under the driven line, from before the drive to after it.
+    pub road_line: Vec<V3>,
+    /// The ego's arc length along `road_line` at each frame.
+    pub ego_s: Vec<f32>,
+}
+
+impl Trajectory {
+    /// Frames `start..start + frames` of KITTI odometry sequence `sequence`
+    /// under `odometry_root` (`poses/NN.txt`, `sequences/NN/times.txt`).
+    pub fn kitti(
+        odometry_root: &Path,
+        sequence: &str,
+        start: usize,
+        frames: usize,
+        cam0_from_velo: &Pose,
+    ) -> Result<Self> {
+        let poses_path = odometry_root.join("poses").join(format!("{sequence}.txt"));
+        let times_path = odometry_root
+            .join("sequences")
+            .join(sequence)
+            .join("times.txt");
+        let cam0 = read_poses(&poses_path)?;
+        let times = read_times(&times_path, TimeCheck::Strict)?.secs;
+        if start + frames > cam0.len() || cam0.len() != times.len() || frames < 2 {
+            return Err(SynthError::sequence(
+                sequence,
+                format!(
+                    "frames {start}..{} asked of a trajectory of {} poses and {} times (at least 2 frames)",
+                    start + frames,
+                    cam0.len(),
+                    times.len()
+                ),
+            ));
+        }
+        let velo: Vec<Pose> = cam0
+            .iter()
+            .map(|p| velo_pose_from_cam0_pose(p, cam0_from_velo))
+            .collect();
+        let road_from = start.saturating_sub(ROAD_MARGIN_FRAMES);
+        let road_to = (start + frames + ROAD_MARGIN_FRAMES).min(velo.len());
+        let ground: Vec<V3> = velo[road_from..road_to].iter().map(ground_under).collect();
+        let t0 = times[start];
+        Ok(Self::with_road(
+            velo[start..start + frames].to_vec(),
+            times[start..start + frames]
+                .iter()
+                .map(|t| t - t0)
+                .collect(),
+            &ground,
+            start - road_from,
+        ))
+    }
+
+    /// A seeded drive of `frames` frames at 10 Hz over straights, bends and
+    /// turns at junctions, with stops, over gentle hills.
+    pub fn procedural(seed: u64, frames: usize) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let route = Route::random(&mut rng, frames as f32 * 1.4 + 2.0 * ROAD_EXTENSION_M);
+        let (mut s, mut v) = (ROAD_EXTENSION_M, 0.0f32);
+        let mut stops: Vec<f32> = route
+            .stops
+            .iter()
+            .copied()
+            .filter(|&x| x > s + 20.0)
+            .collect();
+        let mut dwell = 0usize;
+        let mut poses = Vec::with_capacity(frames);
+        let dt = PROCEDURAL_DT_S as f32;
+        for _ in 0..frames {
+            poses.push(route.pose(s));
+            let braking = stops.first().map_or(f32::INFINITY, |&stop| {
+                (2.0 * 2.0 * (stop - s - 1.0).max(0.0)).sqrt()
+            });
+            if let Some(&stop) = stops.first() {
+                if stop - s < 1.5 && v < 0.3 {
+                    v = 0.0;
+                    dwell += 1;
+                    if dwell > 30 {
+                        stops.remove(0);
+                        dwell = 0;
+                    }
+                    continue;
+                }
+            }
+            v = (v + 1.2 * dt).min(route.speed_limit(s)).min(braking);
+            s += v * dt;
+        }
+        let ground: Vec<V3> = route.line.clone();
+        let mut out = Self::with_road(
+            poses,
+            (0..frames).map(|i| i as f64 * PROCEDURAL_DT_S).collect(),
+            &ground,
+            0,
+        );
+        out.ego_s = out
+            .velo_poses
+            .iter()
+            .map(|p| route.arc_length_near(p))
+            .collect();
+        out
+    }
+
+    fn with_road(velo_poses: Vec<Pose>, times: Vec<f64>, ground: &[V3], first: usize) -> Self {
+        let mut along = vec![0.0f32];
+        for w in ground.windows(2) {
+            along.push(along[along.len() - 1] + (w[1] - w[0]).xy().norm());
+        }
+        let ego_s = (0..velo_poses.len())
+            .map(|i| along[(first + i).min(along.len() - 1)] + ROAD_EXTENSION_M)
+            .collect();
+        let road_line = extend(ground, ROAD_EXTENSION_M);
+        Self {
+            velo_poses,
+            times,
+            road_line,
+            ego_s,
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.velo_poses.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.velo_poses.is_empty()
+    }
+
+    /// Cam-0 poses as KITTI's `poses/NN.txt` has them: relative to the first
+    /// frame, `P_i = Tr * (T_0^-1 T_i) * Tr^-1`.
+    pub fn cam0_poses(&self, cam0_from_velo: &Pose) -> Vec<Pose> {
+        let first_inv = self.velo_poses[0].inverse();
+        self.velo_poses
+            .iter()
+            .map(|p| cam0_pose_from_velo_pose(&(first_inv * p), cam0_from_velo))
+            .collect()
+    }
+}
+
+fn ground_under(pose: &Pose) -> V3 {
+    let t = pose.translation.vector;
+    V3::new(t.x as f32, t.y as f32, t.z as f32 - SENSOR_HEIGHT_M)
+}
+
+/// The line with straight pieces of `length` added at both ends, along its
+/// end directions (taken over several metres, robust to standing still).
+fn extend(line: &[V3], length: f32) -> Vec<V3> {
+    let direction = |from: V3, mut points: Box<dyn Iterator<Item = &V3> + '_>| {
+        points
+            .find(|p| (**p - from).xy().norm() > 3.0)
+            .map_or(V3::x(), |p| {
+                let d = from - *p;
+                V3::new(d.x, d.y, 0.0).normalize()
+            })
+    };
+    let (first, last) = (line[0], line[line.len() - 1]);
+    let back = direction(first, Box::new(line.iter()));
+    let ahead = direction(last, Box::new(line.iter().rev()));
+    let mut out = vec![first + back * length];
+    out.extend_from_slice(line);
+    out.push(last + ahead * length);
+    out
+}
+
+/// A procedural road: a dense ground line with speed limits and stop points.
+struct Route {
+    line: Vec<V3>,
+    /// Heading and speed limit at each point of `line`, 0.5 m apart.
+    heading: Vec<f32>,
+    limit: Vec<f32>,
+    stops: Vec<f32>,
+}
+
+const ROUTE_STEP_M: f32 = 0.5;
+
+impl Route {
+    fn random(rng: &mut ChaCha8Rng, length: f32) -> Self {
+        let cruise = rng.random_range(8.0..13.0f32);
+        let (hill_amplitude, hill_wavelength) = (
+            rng.random_range(0.0..3.0f32),
+            rng.random_range(300.0..700.0f32),
+        );
+        let mut route = Route {
+            line: Vec::new(),
+            heading: Vec::new(),
+            limit: Vec::new(),
+            stops: Vec::new(),
+        };
+        let (mut x, mut y, mut heading) = (0.0f32, 0.0f32, 0.0f32);
+        let mut push = |route: &mut Route, curvature: f32, meters: f32, limit: f32| {
+            for _ in 0..(meters / ROUTE_STEP_M).ceil() as usize {
+                let s = route.line.len() as f32 * ROUTE_STEP_M;
+                let z = hill_amplitude * (std::f32::consts::TAU * s / hill_wavelength).sin();
+                route.line.push(V3::new(x, y, z));
+                route.heading.push(heading);
+                route.limit.push(limit);
+                heading += curvature * ROUTE_STEP_M;
+                x += heading.cos() * ROUTE_STEP_M;
+                y += heading.sin() * ROUTE_STEP_M;
+            }
+        };
+        while (route.line.len() as f32) * ROUTE_STEP_M < length {
+            push(&mut route, 0.0, rng.random_range(40.0..130.0), cruise);
+            let sign = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+            if rng.random_bool(0.45) {
+                // A turn at a junction, sometimes after a stop.
+                if rng.random_bool(0.5) {
+                    route.stops.push(route.line.len() as f32 * ROUTE_STEP_M);
+                }
+                let radius = rng.random_range(9.0..14.0f32);
+                push(
+                    &mut route,
+                    sign / radius,
+                    radius * std::f32::consts::FRAC_PI_2,
+                    (2.0 * radius).sqrt(),
+                );
+            } else {
+                let radius = rng.random_range(60.0..160.0f32);
+                let angle = rng.random_range(0.25..0.8f32);
+                push(
+                    &mut route,
+                    sign / radius,
+                    radius * angle,
+                    cruise.min((2.5 * radius).sqrt()),
+                );
+            }
+        }
+        // Brake before slow parts: the limit falls off at 2 m/s^2 ahead of them.
+        for i in (0..route.limit.len() - 1).rev() {
+            let reachable = (route.limit[i + 1].powi(2) + 2.0 * 2.0 * ROUTE_STEP_M).sqrt();
+            route.limit[i] = route.limit[i].min(reachable);
+        }
+        route
+    }
+
+    fn index(&self, s: f32) -> usize {
+        ((s / ROUTE_STEP_M) as usize).min(self.line.len() - 1)
+    }
+
+    fn speed_limit(&self, s: f32) -> f32 {
+        self.limit[self.index(s)]
+    }
+
+    fn arc_length_near(&self, pose: &Pose) -> f32 {
+        let p = pose.translation.vector;
+        let (best, _) =
+            self.line
+                .iter()
+                .enumerate()
+                .fold((0, f32::INFINITY), |(bi, bd), (i, q)| {
+                    let d = (q.x - p.x as f32).powi(2) + (q.y - p.y as f32).powi(2);
+                    if d < bd {
+                        (i, d)
+                    } else {
+                        (bi, bd)
+                    }
+                });
+        best as f32 * ROUTE_STEP_M + ROAD_EXTENSION_M
+    }
+
+    /// The Velodyne pose at arc length `s`: on the line, level sideways,
+    /// pitched with the hill.
+    fn pose(&self, s: f32) -> Pose {
+        let i = self.index(s);
+        let j = (i + 1).min(self.line.len() - 1);
+        let f = (s / ROUTE_STEP_M - i as f32).clamp(0.0, 1.0);
+        let p = self.line[i] + (self.line[j] - self.line[i]) * f;
+        let slope = (self.line[j].z - self.line[i].z) / ROUTE_STEP_M;
+        let rotation =
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), f64::from(self.heading[i]))
+                * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -f64::from(slope.atan()));
+        Pose::from_parts(
+            Translation3::new(
+                f64::from(p.x),
+                f64::from(p.y),
+                f64::from(p.z + SENSOR_HEIGHT_M),
+            ),
+            rotation,
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn procedural_drives_are_seeded_and_plausible() {
+        let a = Trajectory::procedural(5, 300);
+        let b = Trajectory::procedural(5, 300);
+        assert_eq!(a.velo_poses, b.velo_poses);
+        let speeds: Vec<f64> = a
+            .velo_poses
+            .windows(2)
+            .map(|w| (w[1].translation.vector - w[0].translation.vector).norm() / PROCEDURAL_DT_S)
+            .collect();
+        assert!(speeds.iter().all(|&v| v < 14.0));
+        assert!(speeds.iter().copied().fold(0.0, f64::max) > 6.0);
+        assert!(a.ego_s.windows(2).all(|w| w[1] >= w[0] - 0.5));
+    }
+}

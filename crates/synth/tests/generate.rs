@@ -1,0 +1,226 @@
+//! End-to-end checks of generated sequences: read back by fusenav-kitti,
+//! poses equal to the source, determinism and resumption.
+
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+
+use fusenav_core::se3::velo_pose_from_cam0_pose;
+use fusenav_kitti::inspect::inspect_sequence;
+use fusenav_kitti::poses::read_poses;
+use fusenav_kitti::sequence::open_odometry_sequence;
+use fusenav_kitti::sidecar::{
+    bev_path, frames_path, read_bev, read_frames, read_sequence_info, sequence_info_path, Light,
+    Traffic, Weather,
+};
+use fusenav_synth::{
+    generate, LidarConfig, ScenarioChange, SequenceConfig, SynthConfig, SynthError,
+    TrajectorySource,
+};
+
+const START: usize = 3300;
+const FRAMES: usize = 5;
+
+fn odometry_fixtures() -> PathBuf {
+    fusenav_kitti::fixtures::kitti_fixtures()
+        .expect("KITTI fixtures")
+        .join("odometry")
+}
+
+/// A small, fast config: two short sequences at a quarter of the resolution,
+/// one on sequence 00's real trajectory with a scenario change, one procedural.
+fn small_config(seed: u64) -> SynthConfig {
+    let mut config = SynthConfig {
+        seed,
+        kitti_odometry: Some(odometry_fixtures()),
+        ..SynthConfig::default()
+    };
+    config.camera.scale = 0.25;
+    config.lidar = LidarConfig {
+        beams: 32,
+        azimuth_steps: 512,
+        ..LidarConfig::default()
+    };
+    config.sequences = vec![
+        SequenceConfig {
+            id: "00".into(),
+            start_frame: START,
+            frames: FRAMES,
+            scenarios: vec![
+                ScenarioChange::default(),
+                ScenarioChange {
+                    from_frame: 3,
+                    light: Light::Dusk,
+                    weather: Weather::Rain,
+                    severity: 2,
+                    traffic: Traffic::Dense,
+                },
+            ],
+            ..SequenceConfig::default()
+        },
+        SequenceConfig {
+            id: "21".into(),
+            source: TrajectorySource::Procedural,
+            frames: 3,
+            ..SequenceConfig::default()
+        },
+    ];
+    config
+}
+
+fn run(config: &SynthConfig, out: &Path) -> Result<fusenav_synth::Summary, SynthError> {
+    generate(config, out, &mut |_| ControlFlow::Continue(()))
+}
+
+/// Every file under `root`, relative, sorted, with its bytes.
+fn tree(root: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    fn walk(dir: &Path, root: &Path, out: &mut Vec<(PathBuf, Vec<u8>)>) {
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                walk(&path, root, out);
+            } else {
+                out.push((
+                    path.strip_prefix(root).unwrap().to_path_buf(),
+                    std::fs::read(&path).unwrap(),
+                ));
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(root, root, &mut out);
+    out.sort();
+    out
+}
+
+#[test]
+fn output_reads_back_as_kitti_with_the_source_poses() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = small_config(1);
+    let summary = run(&config, dir.path()).unwrap();
+    assert_eq!(summary.frames_written, FRAMES + 3);
+
+    let sequence = open_odometry_sequence(&dir.path().join("sequences/00")).unwrap();
+    assert_eq!(sequence.len(), FRAMES);
+    assert_eq!(
+        sequence.image_size.map(|s| (s.width, s.height)),
+        Some((311, 94))
+    );
+    let report = inspect_sequence(&sequence, FRAMES).unwrap();
+    assert_eq!(report.scans.scans_read, FRAMES);
+    let share = report.scans.in_view_share().unwrap();
+    assert!(share > 0.99, "in-view projection share {share}");
+    assert!(
+        report.scans.min_points > 5000,
+        "{}",
+        report.scans.min_points
+    );
+
+    // Poses: the real trajectory, re-based on the slice's first frame.
+    let tr = sequence.calibration(0).unwrap().cam0_from_velo();
+    let real = read_poses(&odometry_fixtures().join("poses/00.txt")).unwrap();
+    let real_velo: Vec<_> = real[START..START + FRAMES]
+        .iter()
+        .map(|p| velo_pose_from_cam0_pose(p, &tr))
+        .collect();
+    for (i, written) in sequence.velo_poses().unwrap().iter().enumerate() {
+        let expected = real_velo[0].inverse() * real_velo[i];
+        let error = (written.inverse() * expected).translation.vector.norm();
+        assert!(error < 1e-6, "frame {i}: {error} m from the source");
+    }
+    let real_times = fusenav_kitti::times::read_times(
+        &odometry_fixtures().join("sequences/00/times.txt"),
+        fusenav_kitti::times::TimeCheck::Strict,
+    )
+    .unwrap()
+    .secs;
+    assert!((sequence.times.secs[4] - (real_times[START + 4] - real_times[START])).abs() < 1e-5);
+
+    // Sidecar: one record a frame with the scenario change, a BEV grid a frame.
+    let seq_dir = dir.path().join("sequences/00");
+    let records = read_frames(&frames_path(&seq_dir)).unwrap();
+    assert_eq!(records.len(), FRAMES);
+    assert_eq!(
+        (records[2].weather, records[3].weather, records[3].light),
+        (Weather::Clear, Weather::Rain, Light::Dusk)
+    );
+    for i in 0..FRAMES {
+        read_bev(&bev_path(&seq_dir, i)).unwrap();
+    }
+    assert_eq!(
+        read_sequence_info(&sequence_info_path(&seq_dir))
+            .unwrap()
+            .seed,
+        1
+    );
+
+    let procedural = open_odometry_sequence(&dir.path().join("sequences/21")).unwrap();
+    assert_eq!(procedural.velo_poses().unwrap().len(), 3);
+}
+
+#[test]
+fn same_seed_gives_the_same_bytes_and_another_seed_does_not() {
+    let (a, b, c) = (
+        tempfile::tempdir().unwrap(),
+        tempfile::tempdir().unwrap(),
+        tempfile::tempdir().unwrap(),
+    );
+    run(&small_config(7), a.path()).unwrap();
+    run(&small_config(7), b.path()).unwrap();
+    run(&small_config(8), c.path()).unwrap();
+    let (ta, tb, tc) = (tree(a.path()), tree(b.path()), tree(c.path()));
+    assert!(ta.len() > 30);
+    assert!(ta == tb, "same seed, different files");
+    let image = Path::new("sequences/00/image_2/000002.png");
+    let bytes =
+        |t: &[(PathBuf, Vec<u8>)]| t.iter().find(|(p, _)| p == image).map(|(_, b)| b.clone());
+    assert_ne!(bytes(&ta), bytes(&tc));
+}
+
+#[test]
+fn an_interrupted_run_resumes_to_the_same_bytes() {
+    let (whole, broken) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let config = small_config(3);
+    run(&config, whole.path()).unwrap();
+
+    let mut seen = 0;
+    let stopped = generate(&config, broken.path(), &mut |_| {
+        seen += 1;
+        if seen == 4 {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    });
+    assert!(
+        matches!(stopped, Err(SynthError::Interrupted { frames_done: 4 })),
+        "{stopped:?}"
+    );
+    // A crash inside frame 3: its scan is gone. And a half-written image of
+    // a frame not reached yet (the run stopped in sequence 00) lies about.
+    let seq = broken.path().join("sequences/00");
+    std::fs::remove_file(seq.join("velodyne/000003.bin")).unwrap();
+    let partial = broken
+        .path()
+        .join("sequences/21/image_2/000000.png.partial");
+    std::fs::create_dir_all(partial.parent().unwrap()).unwrap();
+    std::fs::write(&partial, b"half").unwrap();
+
+    let resumed = run(&config, broken.path()).unwrap();
+    // Frames 0-2 were kept, and frame 4 too if it was in flight at the stop.
+    assert!((3..=4).contains(&resumed.frames_resumed), "{resumed:?}");
+    assert_eq!(resumed.frames_resumed + resumed.frames_written, FRAMES + 3);
+    // The rewrite of that image went through the same temporary name.
+    assert!(!partial.exists());
+    assert!(
+        tree(whole.path()) == tree(broken.path()),
+        "resumed output differs"
+    );
+
+    // Other options in the same folder are refused, not mixed in.
+    let mut other = config.clone();
+    other.lidar.beams = 16;
+    assert!(matches!(
+        run(&other, broken.path()),
+        Err(SynthError::OptionsChanged { .. })
+    ));
+}
