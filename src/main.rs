@@ -47,6 +47,24 @@ enum Command {
         #[arg(long)]
         kitti_odometry: Option<PathBuf>,
     },
+    /// Train a model with the paper's recipe (see configs/train_*.toml).
+    Train {
+        /// Training config (TOML).
+        #[arg(long)]
+        config: PathBuf,
+        /// Dataset root (overrides the config's): a KITTI odometry folder.
+        #[arg(long)]
+        data: Option<PathBuf>,
+        /// Run folder (default runs/<config name>).
+        #[arg(long)]
+        run: Option<PathBuf>,
+        /// Continue the run from its last checkpoint.
+        #[arg(long)]
+        resume: bool,
+        /// cpu (burn's flex backend), or wgpu / cuda when built with that feature.
+        #[arg(long, default_value = "cpu")]
+        device: String,
+    },
     /// Convert a raw drive (DATE/DATE_drive_XXXX_sync) to the odometry layout.
     Convert {
         /// The raw drive folder; its calibration is read from the folder above.
@@ -71,6 +89,19 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             out,
             kitti_odometry,
         } => commands::synth::run(&config, &out, kitti_odometry),
+        Command::Train {
+            config,
+            data,
+            run,
+            resume,
+            device,
+        } => commands::train::run(commands::train::TrainArgs {
+            config,
+            data,
+            run,
+            resume,
+            device: commands::device(&device)?,
+        }),
         Command::Convert {
             drive,
             out,

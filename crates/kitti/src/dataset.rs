@@ -11,7 +11,7 @@ use crate::error::{KittiError, Result};
 use crate::sequence::{open_odometry_sequence, Sequence};
 
 /// A named split of KITTI odometry sequences.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Split {
     /// The paper's: train 00-07 and 09-15, val 08, test 16-20. KITTI
@@ -19,6 +19,17 @@ pub enum Split {
     Paper,
     /// Every part with ground truth: train 00-07, val 08, test 09-10.
     Gt,
+    /// Sequences named part by part, for other datasets:
+    /// `split = { custom = { train = ["00"], val = ["01"], test = ["02"] } }`.
+    Custom(CustomSplit),
+}
+
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CustomSplit {
+    pub train: Vec<String>,
+    pub val: Vec<String>,
+    pub test: Vec<String>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -40,8 +51,15 @@ impl std::fmt::Display for Part {
 }
 
 impl Split {
-    pub fn sequences(self, part: Part) -> Vec<String> {
+    pub fn sequences(&self, part: Part) -> Vec<String> {
         let ids: Vec<u32> = match (self, part) {
+            (Split::Custom(custom), part) => {
+                return match part {
+                    Part::Train => custom.train.clone(),
+                    Part::Val => custom.val.clone(),
+                    Part::Test => custom.test.clone(),
+                }
+            }
             (Split::Paper, Part::Train) => (0..=7).chain(9..=15).collect(),
             (Split::Paper, Part::Val) | (Split::Gt, Part::Val) => vec![8],
             (Split::Paper, Part::Test) => (16..=20).collect(),
@@ -57,6 +75,7 @@ impl std::fmt::Display for Split {
         f.write_str(match self {
             Split::Paper => "paper",
             Split::Gt => "gt",
+            Split::Custom(_) => "custom",
         })
     }
 }
@@ -244,5 +263,12 @@ mod tests {
             .unwrap_err();
         assert!(err.to_string().starts_with("configs/x.toml: "), "{err}");
         assert!(err.to_string().contains("unknown variant `mine`"), "{err}");
+        let c = DatasetConfig::from_toml(
+            path,
+            "[dataset]\nroot = \"d\"\nsplit = { custom = { train = [\"00\", \"01\"], val = [\"02\"], test = [] } }\n",
+        )
+        .unwrap();
+        assert_eq!(c.split.sequences(Part::Train), ["00", "01"]);
+        assert!(c.split.sequences(Part::Test).is_empty());
     }
 }

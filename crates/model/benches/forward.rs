@@ -1,0 +1,76 @@
+//! Batch-1 forward of every variant at default sizes on a real KITTI frame:
+//! the streaming step (one new frame, the runtime's path) and, for the full
+//! model, the batched window of T = 4 frames. Preprocessing is not included
+//! (see fusenav-points' bench).
+
+use burn::prelude::*;
+use criterion::{criterion_group, criterion_main, Criterion};
+use fusenav_kitti::calib::read_raw_calib;
+use fusenav_kitti::fixtures::kitti_fixtures;
+use fusenav_kitti::image::read_image;
+use fusenav_kitti::velodyne::read_scan;
+use fusenav_model::{
+    FrameInput, FusionNetConfig, NavBatch, NavSample, StreamState, TransFuserConfig, Variant,
+};
+
+fn kitti_frame(config: &FusionNetConfig) -> Result<FrameInput, String> {
+    let root = kitti_fixtures()?.join("raw/2011_09_26");
+    let drive = root.join("2011_09_26_drive_unknown_sync");
+    let image =
+        read_image(&drive.join("image_02/data/0000000000.png")).map_err(|e| e.to_string())?;
+    let scan =
+        read_scan(&drive.join("velodyne_points/data/0000000000.bin")).map_err(|e| e.to_string())?;
+    let calibration = read_raw_calib(&root).map_err(|e| e.to_string())?;
+    FrameInput::from_sensors(
+        Some(&image),
+        Some(&scan),
+        &calibration.projection(
+            fusenav_kitti::calib::LEFT_COLOUR_CAMERA,
+            fusenav_core::ImageSize::new(image.width(), image.height()),
+        ),
+        &config.points.preprocess_config(),
+    )
+    .map_err(|e| e.to_string())
+}
+
+fn bench(c: &mut Criterion) {
+    let device = Device::flex();
+    let base = FusionNetConfig::new();
+    let frame = match kitti_frame(&base) {
+        Ok(frame) => frame,
+        Err(message) => {
+            eprintln!("skipping: {message}");
+            return;
+        }
+    };
+    let sample = |steps: usize| NavSample {
+        frames: vec![frame.clone(); steps],
+        goal: [30.0, 0.0],
+    };
+    let (Ok(one), Ok(window)) = (
+        NavBatch::from_samples(&[sample(1)], &device),
+        NavBatch::from_samples(&[sample(4)], &device),
+    ) else {
+        return;
+    };
+    for variant in Variant::ALL {
+        let Ok(model) = variant.apply(base.clone()).init(&device) else {
+            continue;
+        };
+        c.bench_function(&format!("step {}", variant.name()), |b| {
+            b.iter(|| model.step(&one.frames, one.goal.clone(), StreamState::default()))
+        });
+        if variant == Variant::Full {
+            c.bench_function("window T=4 full", |b| b.iter(|| model.forward(&window)));
+        }
+    }
+    let transfuser = TransFuserConfig::new().init(&device);
+    c.bench_function("transfuser", |b| b.iter(|| transfuser.forward(&one)));
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(20).measurement_time(std::time::Duration::from_secs(4));
+    targets = bench
+}
+criterion_main!(benches);

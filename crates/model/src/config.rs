@@ -1,0 +1,136 @@
+//! The top configuration: every module's config nested, and the switches
+//! of SPEC section 5's ablations and single-modality variants.
+
+use burn::prelude::*;
+
+use crate::error::ModelError;
+use crate::fusion::FusionConfig;
+use crate::head::HeadConfig;
+use crate::image_branch::ImageBranchConfig;
+use crate::point_branch::PointBranchConfig;
+use crate::temporal::TemporalConfig;
+
+#[derive(Config, Debug)]
+pub struct FusionNetConfig {
+    #[config(default = "ImageBranchConfig::new()")]
+    pub image: ImageBranchConfig,
+    #[config(default = "PointBranchConfig::new()")]
+    pub points: PointBranchConfig,
+    #[config(default = "FusionConfig::new()")]
+    pub fusion: FusionConfig,
+    #[config(default = "TemporalConfig::new()")]
+    pub temporal: TemporalConfig,
+    #[config(default = "HeadConfig::new()")]
+    pub head: HeadConfig,
+    /// Whether the camera / LiDAR branch exists (camera-only and LiDAR-only variants).
+    #[config(default = true)]
+    pub camera: bool,
+    #[config(default = true)]
+    pub lidar: bool,
+    /// Ablation (d).
+    #[config(default = true)]
+    pub temporal_module: bool,
+}
+
+/// The variants SPEC section 5 compares.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Variant {
+    Full,
+    /// (a) the image CNN without the Transformer.
+    NoTransformer,
+    /// (b) fixed sampling, ego-frame offsets, max-pool.
+    PlainPointNet,
+    /// (c) concatenation, no reliability weighting.
+    FixedFusion,
+    /// (d) the current frame only.
+    NoTemporal,
+    CameraOnly,
+    LidarOnly,
+}
+
+impl Variant {
+    pub const ALL: [Variant; 7] = [
+        Variant::Full,
+        Variant::NoTransformer,
+        Variant::PlainPointNet,
+        Variant::FixedFusion,
+        Variant::NoTemporal,
+        Variant::CameraOnly,
+        Variant::LidarOnly,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Variant::Full => "full",
+            Variant::NoTransformer => "no-transformer",
+            Variant::PlainPointNet => "plain-pointnet",
+            Variant::FixedFusion => "fixed-fusion",
+            Variant::NoTemporal => "no-temporal",
+            Variant::CameraOnly => "camera-only",
+            Variant::LidarOnly => "lidar-only",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|v| v.name() == name)
+    }
+
+    /// `base` with this variant's switches applied.
+    pub fn apply(self, mut base: FusionNetConfig) -> FusionNetConfig {
+        match self {
+            Variant::Full => {}
+            Variant::NoTransformer => base.image.transformer = false,
+            Variant::PlainPointNet => {
+                base.points.adaptive_sampling = false;
+                base.points.local_frames = false;
+                base.points.attention_pooling = false;
+            }
+            Variant::FixedFusion => base.fusion.adaptive = false,
+            Variant::NoTemporal => base.temporal_module = false,
+            Variant::CameraOnly => base.lidar = false,
+            Variant::LidarOnly => base.camera = false,
+        }
+        base
+    }
+}
+
+impl FusionNetConfig {
+    pub fn variant(variant: Variant) -> Self {
+        variant.apply(Self::new())
+    }
+
+    /// Checks what `init` would otherwise panic on.
+    pub fn validate(&self) -> Result<(), ModelError> {
+        let p = &self.points;
+        if !(self.camera || self.lidar) {
+            return Err(ModelError::Config(
+                "at least one of camera and lidar must be on".into(),
+            ));
+        }
+        if p.centres.len() != p.radii_m.len()
+            || p.centres.len() != p.widths.len()
+            || p.centres.is_empty()
+        {
+            return Err(ModelError::Config(format!(
+                "points: {} centre counts, {} radii and {} widths must match (at least one level)",
+                p.centres.len(),
+                p.radii_m.len(),
+                p.widths.len()
+            )));
+        }
+        if self.image.feature_dim % self.image.transformer_heads != 0
+            || self.fusion.dim % self.temporal.heads != 0
+        {
+            return Err(ModelError::Config(
+                "attention widths must divide by their head counts".into(),
+            ));
+        }
+        if self.temporal.steps == 0 || self.head.bev_channels < 2 {
+            return Err(ModelError::Config(
+                "temporal steps and BEV channels must be positive".into(),
+            ));
+        }
+        p.preprocess_config().validate()?;
+        Ok(())
+    }
+}

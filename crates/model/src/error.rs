@@ -1,0 +1,17 @@
+use std::path::PathBuf;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    #[error("a batch needs at least one sample")]
+    EmptyBatch,
+    #[error("every sample of a batch needs the same number of frames (at least one)")]
+    RaggedSteps,
+    #[error("frames of one batch were preprocessed with different sizes")]
+    MixedSizes,
+    #[error(transparent)]
+    Points(#[from] fusenav_points::PointsError),
+    #[error("{path}: {reason}")]
+    Checkpoint { path: PathBuf, reason: String },
+    #[error("{0}")]
+    Config(String),
+}

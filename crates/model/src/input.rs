@@ -1,0 +1,100 @@
+//! The model's inputs in plain Rust: one frame's data ([`FrameInput`], built
+//! from decoded KITTI data by [`FrameInput::from_sensors`]) and a training or
+//! inference sample of `T` frames with its goal ([`NavSample`]); `batch`
+//! turns samples into tensors.
+
+use fusenav_core::{ImageSize, Projection};
+use fusenav_kitti::Scan;
+use fusenav_points::{
+    preprocess, ImageQuality, PreparedPoints, PreprocessConfig, IMAGE_QUALITY_FEATURES,
+};
+use image::RgbImage;
+
+use crate::error::ModelError;
+
+pub const IMAGE_WIDTH: usize = 416;
+pub const IMAGE_HEIGHT: usize = 128;
+/// Per-channel normalisation (the ImageNet statistics).
+const IMAGE_MEAN: [f32; 3] = [0.485, 0.456, 0.406];
+const IMAGE_STD: [f32; 3] = [0.229, 0.224, 0.225];
+
+/// One frame, decoded and preprocessed, not yet a tensor.
+#[derive(Clone, Debug)]
+pub struct FrameInput {
+    /// `[3, 128, 416]` normalised; zeros when the image is missing.
+    pub image: Vec<f32>,
+    pub image_present: bool,
+    pub image_quality: [f32; IMAGE_QUALITY_FEATURES],
+    /// `pixel_from_velo` of the resized image, row-major 3x4.
+    pub pixel_from_velo: [f32; 12],
+    pub points: PreparedPoints,
+    pub lidar_present: bool,
+}
+
+impl FrameInput {
+    /// The model input of one frame from what `fusenav-kitti` decodes: the
+    /// image is resized to 416x128 and the projection scaled with it
+    /// ([`Projection::resized`]); the scan is cropped, sampled and grouped as
+    /// `preprocess` says. A missing image or an empty scan is marked absent.
+    ///
+    /// `projection` takes Velodyne points to pixels of the image as stored
+    /// (for KITTI data `Calibration::projection(2, size)`; augmentations and
+    /// corruptions may have changed it).
+    pub fn from_sensors(
+        image: Option<&RgbImage>,
+        scan: Option<&Scan>,
+        projection: &Projection,
+        preprocess_config: &PreprocessConfig,
+    ) -> Result<Self, ModelError> {
+        let projection =
+            projection.resized(ImageSize::new(IMAGE_WIDTH as u32, IMAGE_HEIGHT as u32));
+        let points = preprocess(scan.map_or(&[][..], |s| &s.points[..]), preprocess_config)?;
+        let (pixels, image_quality) = match image {
+            Some(image) => {
+                let small = image::imageops::resize(
+                    image,
+                    IMAGE_WIDTH as u32,
+                    IMAGE_HEIGHT as u32,
+                    image::imageops::FilterType::Triangle,
+                );
+                (normalise(&small), ImageQuality::measure(&small).features())
+            }
+            None => (
+                vec![0.0; 3 * IMAGE_HEIGHT * IMAGE_WIDTH],
+                [0.0; IMAGE_QUALITY_FEATURES],
+            ),
+        };
+        Ok(Self {
+            image: pixels,
+            image_present: image.is_some(),
+            image_quality,
+            pixel_from_velo: matrix_row_major(&projection),
+            lidar_present: points.valid.first().copied().unwrap_or(false),
+            points,
+        })
+    }
+}
+
+fn matrix_row_major(projection: &Projection) -> [f32; 12] {
+    std::array::from_fn(|i| projection.pixel_from_velo[(i / 4, i % 4)] as f32)
+}
+
+/// `[3, H, W]` channel-major, normalised per channel.
+fn normalise(image: &RgbImage) -> Vec<f32> {
+    let plane = (image.width() * image.height()) as usize;
+    let mut out = vec![0.0; 3 * plane];
+    for (i, pixel) in image.pixels().enumerate() {
+        for c in 0..3 {
+            out[c * plane + i] = (f32::from(pixel[c]) / 255.0 - IMAGE_MEAN[c]) / IMAGE_STD[c];
+        }
+    }
+    out
+}
+
+/// `T` consecutive frames (oldest first) and the goal in the ego frame of the last.
+#[derive(Clone, Debug)]
+pub struct NavSample {
+    pub frames: Vec<FrameInput>,
+    /// Ego `(x, y)` metres.
+    pub goal: [f32; 2],
+}

@@ -1,0 +1,62 @@
+//! A missing modality gets a fusion weight near zero, and the outputs stay finite.
+
+use burn::prelude::*;
+use fusenav_model::{NavBatch, NavSample, Variant};
+
+use crate::common;
+
+fn weights(image: bool, lidar: bool) -> (Vec<f32>, Vec<f32>) {
+    let device = Device::flex();
+    let config = common::small_config();
+    let sample = NavSample {
+        frames: (0..2)
+            .map(|t| common::frame(&config, t, image, lidar))
+            .collect(),
+        goal: [30.0, 0.0],
+    };
+    let batch = NavBatch::from_samples(&[sample], &device).unwrap();
+    let mut outputs = Vec::new();
+    for variant in [Variant::Full, Variant::FixedFusion] {
+        let model = variant.apply(config.clone()).init(&device).unwrap();
+        let out = model.forward(&batch);
+        for v in [
+            common::values(out.waypoints.clone()),
+            common::values(out.bev_logits.clone()),
+        ] {
+            assert!(
+                v.iter().all(|x| x.is_finite()),
+                "{}: non-finite output",
+                variant.name()
+            );
+        }
+        outputs.push(common::values(out.fusion_weights));
+    }
+    (outputs.remove(0), outputs.remove(0))
+}
+
+#[test]
+fn an_empty_scan_gets_a_lidar_weight_near_zero() {
+    let (adaptive, fixed) = weights(true, false);
+    assert!(
+        adaptive[1] < 1e-3 && adaptive[1].is_finite(),
+        "{adaptive:?}"
+    );
+    assert!((adaptive[0] - 1.0).abs() < 1e-3);
+    assert_eq!(fixed, vec![1.0, 0.0]);
+}
+
+#[test]
+fn a_missing_image_gets_a_camera_weight_near_zero() {
+    let (adaptive, _) = weights(false, true);
+    assert!(
+        adaptive[0] < 1e-3 && adaptive[0].is_finite(),
+        "{adaptive:?}"
+    );
+}
+
+#[test]
+fn with_both_sensors_both_weigh() {
+    let (adaptive, fixed) = weights(true, true);
+    assert!(adaptive.iter().all(|w| *w > 0.05), "{adaptive:?}");
+    assert_eq!(fixed, vec![0.5, 0.5]);
+}

@@ -1,0 +1,76 @@
+//! Per-frame point preprocessing on a real KITTI scan (about 120k points):
+//! the whole pipeline, and its parts.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use fusenav_kitti::fixtures::kitti_fixtures;
+use fusenav_kitti::velodyne::read_scan;
+use fusenav_points::{
+    crop, farthest_point_sampling, preprocess, sampler, ImageQuality, PreprocessConfig,
+    SamplingMode,
+};
+
+fn bench(c: &mut Criterion) {
+    let root = match kitti_fixtures() {
+        Ok(root) => root,
+        Err(message) => {
+            eprintln!("skipping: {message}");
+            return;
+        }
+    };
+    let path = root
+        .join("raw/2011_09_26/2011_09_26_drive_unknown_sync/velodyne_points/data/0000000000.bin");
+    let scan = match read_scan(&path) {
+        Ok(scan) => scan,
+        Err(e) => {
+            eprintln!("skipping: {e}");
+            return;
+        }
+    };
+    for budget in [4096, 8192, 16384] {
+        let mut config = PreprocessConfig::default();
+        config.sampler.budget = budget;
+        c.bench_function(
+            &format!("preprocess {} points, budget {budget}", scan.points.len()),
+            |b| b.iter(|| preprocess(&scan.points, &config)),
+        );
+    }
+    let config = PreprocessConfig::default();
+    let xyz: Vec<[f32; 3]> = crop(&scan.points, 1.0, 80.0)
+        .iter()
+        .map(|p| p.xyz())
+        .collect();
+    c.bench_function("adaptive sampler to 4096", |b| {
+        b.iter(|| sampler::sample(&xyz, &config.sampler))
+    });
+    let uniform = sampler::SamplerConfig {
+        mode: SamplingMode::Uniform,
+        ..config.sampler
+    };
+    let kept: Vec<[f32; 3]> = sampler::sample(&xyz, &uniform)
+        .iter()
+        .map(|&i| xyz[i as usize])
+        .collect();
+    c.bench_function("grid FPS 4096 -> 1024", |b| {
+        b.iter(|| farthest_point_sampling(&kept, 1024))
+    });
+    c.bench_function("grid FPS whole scan -> 1024", |b| {
+        b.iter(|| farthest_point_sampling(&xyz, 1024))
+    });
+    let image = fusenav_kitti::image::read_image(
+        &root.join("raw/2011_09_26/2011_09_26_drive_unknown_sync/image_02/data/0000000000.png"),
+    );
+    if let Ok(image) = image {
+        let small =
+            image::imageops::resize(&image, 416, 128, image::imageops::FilterType::Triangle);
+        c.bench_function("image quality 416x128", |b| {
+            b.iter(|| ImageQuality::measure(&small))
+        });
+    }
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(20).measurement_time(std::time::Duration::from_secs(3));
+    targets = bench
+}
+criterion_main!(benches);

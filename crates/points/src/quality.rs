@@ -1,0 +1,193 @@
+//! Measured quality of each modality, the evidence the reliability module
+//! weighs: image clarity (variance of the Laplacian), brightness, contrast
+//! and noise (Immerkaer's estimate); LiDAR point count, return ratio,
+//! intensity and range statistics.
+
+use fusenav_kitti::VeloPoint;
+use image::RgbImage;
+
+pub const IMAGE_QUALITY_FEATURES: usize = 4;
+pub const LIDAR_QUALITY_FEATURES: usize = 6;
+
+/// Returns a full HDL-64E sweep would give: 64 beams x about 2000 azimuths.
+pub const EXPECTED_RETURNS: f32 = 64.0 * 2000.0;
+
+/// Statistics of an image on a 0..1 grey scale.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ImageQuality {
+    /// Variance of the 4-neighbour Laplacian: the clarity score (blur and
+    /// darkness both lower it).
+    pub laplacian_variance: f32,
+    pub brightness: f32,
+    /// Standard deviation of the grey levels.
+    pub contrast: f32,
+    /// Immerkaer's noise sigma: the mean absolute response of a kernel that
+    /// cancels smooth structure.
+    pub noise_sigma: f32,
+}
+
+impl ImageQuality {
+    pub fn measure(image: &RgbImage) -> Self {
+        let (w, h) = (image.width() as usize, image.height() as usize);
+        let grey: Vec<f32> = image
+            .pixels()
+            .map(|p| {
+                (0.299 * f32::from(p[0]) + 0.587 * f32::from(p[1]) + 0.114 * f32::from(p[2]))
+                    / 255.0
+            })
+            .collect();
+        let (brightness, contrast) = mean_std(grey.iter().copied());
+        if w < 3 || h < 3 {
+            return Self {
+                brightness,
+                contrast,
+                ..Self::default()
+            };
+        }
+        let (mut lap_sum, mut lap_sq, mut noise) = (0.0f64, 0.0f64, 0.0f64);
+        for y in 1..h - 1 {
+            let (up, row, down) = (
+                &grey[(y - 1) * w..y * w],
+                &grey[y * w..(y + 1) * w],
+                &grey[(y + 1) * w..(y + 2) * w],
+            );
+            for x in 1..w - 1 {
+                let lap = up[x] + down[x] + row[x - 1] + row[x + 1] - 4.0 * row[x];
+                lap_sum += f64::from(lap);
+                lap_sq += f64::from(lap * lap);
+                let n = up[x - 1] + up[x + 1] + down[x - 1] + down[x + 1]
+                    - 2.0 * (up[x] + down[x] + row[x - 1] + row[x + 1])
+                    + 4.0 * row[x];
+                noise += f64::from(n.abs());
+            }
+        }
+        let inner = ((w - 2) * (h - 2)) as f64;
+        let lap_mean = lap_sum / inner;
+        Self {
+            laplacian_variance: (lap_sq / inner - lap_mean * lap_mean).max(0.0) as f32,
+            brightness,
+            contrast,
+            noise_sigma: ((std::f64::consts::FRAC_PI_2).sqrt() * noise / (6.0 * inner)) as f32,
+        }
+    }
+
+    /// Network input: each statistic on a scale of about 0..1.
+    pub fn features(&self) -> [f32; IMAGE_QUALITY_FEATURES] {
+        [
+            // A sharp KITTI frame has a Laplacian variance of about 1e-2.
+            (1.0 + self.laplacian_variance * 1e3).ln() / 10f32.ln(),
+            self.brightness,
+            self.contrast * 4.0,
+            self.noise_sigma * 20.0,
+        ]
+    }
+}
+
+/// Statistics of the returns of one sweep (after the range crop).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LidarQuality {
+    pub point_count: usize,
+    /// Returns kept over `EXPECTED_RETURNS`.
+    pub return_ratio: f32,
+    pub intensity_mean: f32,
+    pub intensity_std: f32,
+    pub range_mean_m: f32,
+    pub range_std_m: f32,
+}
+
+impl LidarQuality {
+    pub fn measure(points: &[VeloPoint]) -> Self {
+        let (intensity_mean, intensity_std) = mean_std(points.iter().map(|p| p.reflectance));
+        let (range_mean_m, range_std_m) = mean_std(points.iter().map(VeloPoint::range_m));
+        Self {
+            point_count: points.len(),
+            return_ratio: points.len() as f32 / EXPECTED_RETURNS,
+            intensity_mean,
+            intensity_std,
+            range_mean_m,
+            range_std_m,
+        }
+    }
+
+    /// Network input: each statistic on a scale of about 0..1.
+    pub fn features(&self) -> [f32; LIDAR_QUALITY_FEATURES] {
+        [
+            (1.0 + self.point_count as f32).ln() / (1.0 + EXPECTED_RETURNS).ln(),
+            self.return_ratio.min(1.5),
+            self.intensity_mean,
+            self.intensity_std * 2.0,
+            self.range_mean_m / 40.0,
+            self.range_std_m / 20.0,
+        ]
+    }
+}
+
+/// Mean and standard deviation; zeros for no values.
+fn mean_std(values: impl Iterator<Item = f32>) -> (f32, f32) {
+    let (mut n, mut sum, mut sq) = (0usize, 0.0f64, 0.0f64);
+    for v in values {
+        n += 1;
+        sum += f64::from(v);
+        sq += f64::from(v) * f64::from(v);
+    }
+    if n == 0 {
+        return (0.0, 0.0);
+    }
+    let mean = sum / n as f64;
+    (
+        mean as f32,
+        (sq / n as f64 - mean * mean).max(0.0).sqrt() as f32,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A textured test card: stripes and a checkerboard of several frequencies.
+    fn card() -> RgbImage {
+        RgbImage::from_fn(200, 120, |x, y| {
+            let v = if ((x / 4) + (y / 4)) % 2 == 0 {
+                200
+            } else {
+                40
+            };
+            let s = if (x / 9) % 2 == 0 { 30 } else { 0 };
+            image::Rgb([v + s / 2, v, v + s])
+        })
+    }
+
+    #[test]
+    fn blur_and_darkness_lower_the_clarity() {
+        let sharp = ImageQuality::measure(&card());
+        let blurred = ImageQuality::measure(&image::imageops::blur(&card(), 2.0));
+        let mut dark = card();
+        dark.pixels_mut().for_each(|p| p.0 = p.0.map(|c| c / 5));
+        let dark = ImageQuality::measure(&dark);
+        assert!(blurred.laplacian_variance < 0.5 * sharp.laplacian_variance);
+        assert!(dark.laplacian_variance < 0.1 * sharp.laplacian_variance);
+        assert!(dark.brightness < 0.3 * sharp.brightness);
+        assert!(blurred.features()[0] < sharp.features()[0]);
+    }
+
+    #[test]
+    fn noise_raises_the_noise_estimate_not_the_brightness() {
+        let flat = RgbImage::from_pixel(100, 80, image::Rgb([128, 128, 128]));
+        let mut noisy = flat.clone();
+        for (i, p) in noisy.pixels_mut().enumerate() {
+            let n = ((i * 2_654_435_761) % 41) as u8;
+            p.0 = p.0.map(|c| c - 20 + n);
+        }
+        let (flat, noisy) = (ImageQuality::measure(&flat), ImageQuality::measure(&noisy));
+        assert!(flat.noise_sigma < 1e-6);
+        assert!(noisy.noise_sigma > 0.01);
+        assert!((flat.brightness - noisy.brightness).abs() < 0.01);
+    }
+
+    #[test]
+    fn an_empty_scan_has_zero_statistics() {
+        let q = LidarQuality::measure(&[]);
+        assert_eq!(q.point_count, 0);
+        assert!(q.features().iter().all(|f| *f == 0.0));
+    }
+}

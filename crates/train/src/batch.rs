@@ -1,0 +1,100 @@
+//! From a loaded sample to what the network and the losses read: every
+//! history frame preprocessed into a `FrameInput` (on a loader thread), the
+//! targets kept as plain numbers until the batch is stacked into tensors.
+
+use burn::prelude::*;
+use fusenav_data::SampleData;
+use fusenav_model::{FrameInput, NavSample};
+use fusenav_points::PreprocessConfig;
+
+/// A sample ready for a step: the network input and its targets.
+#[derive(Clone, Debug)]
+pub struct Prepared {
+    pub input: NavSample,
+    pub targets: TargetData,
+}
+
+#[derive(Clone, Debug)]
+pub struct TargetData {
+    pub waypoints: [[f32; 2]; 10],
+    pub command: usize,
+    pub relative_pose: [f32; 6],
+    /// BEV classes, row-major in the layout of `fusenav_kitti::sidecar`.
+    pub bev: Vec<u8>,
+}
+
+/// Preprocesses a sample's `steps` most recent frames.
+pub fn prepare(
+    sample: &SampleData,
+    steps: usize,
+    preprocess: &PreprocessConfig,
+) -> Result<Prepared, String> {
+    let history = &sample.history[sample.history.len().saturating_sub(steps)..];
+    let frames = history
+        .iter()
+        .map(|frame| {
+            let projection = frame.projection.ok_or_else(|| {
+                format!(
+                    "sequence {} frame {}: no calibration to project with",
+                    sample.sequence, frame.index
+                )
+            })?;
+            FrameInput::from_sensors(
+                frame.image.present(),
+                frame.scan.present(),
+                &projection,
+                preprocess,
+            )
+            .map_err(|e| format!("sequence {} frame {}: {e}", sample.sequence, frame.index))
+        })
+        .collect::<Result<Vec<_>, String>>()?;
+    let t = &sample.targets;
+    Ok(Prepared {
+        input: NavSample {
+            frames,
+            goal: t.goal,
+        },
+        targets: TargetData {
+            waypoints: t.waypoints,
+            command: t.command.index(),
+            relative_pose: t.relative_pose,
+            bev: sample.bev.cells.iter().map(|&c| c as u8).collect(),
+        },
+    })
+}
+
+/// The targets of a batch as tensors.
+#[derive(Clone, Debug)]
+pub struct TargetTensors {
+    /// `[B, 10, 2]`
+    pub waypoints: Tensor<3>,
+    /// `[B]`
+    pub command: Tensor<1, Int>,
+    /// `[B, 6]`
+    pub relative_pose: Tensor<2>,
+    /// `[B * 64 * 64]` cell classes.
+    pub bev: Tensor<1, Int>,
+}
+
+impl TargetTensors {
+    pub fn new(targets: &[&TargetData], device: &Device) -> Self {
+        let b = targets.len();
+        let waypoints: Vec<f32> = targets
+            .iter()
+            .flat_map(|t| t.waypoints.iter().flatten().copied())
+            .collect();
+        let command: Vec<i64> = targets.iter().map(|t| t.command as i64).collect();
+        let pose: Vec<f32> = targets.iter().flat_map(|t| t.relative_pose).collect();
+        let bev: Vec<i64> = targets
+            .iter()
+            .flat_map(|t| t.bev.iter().map(|&c| i64::from(c)))
+            .collect();
+        let cells = bev.len();
+        Self {
+            waypoints: Tensor::from_data(TensorData::new(waypoints, [b, 10, 2]), device),
+            command: Tensor::from_data(TensorData::new(command, [b]), device),
+            relative_pose: Tensor::from_data(TensorData::new(pose, [b, 6]), device),
+            bev: Tensor::from_data(TensorData::new(bev, [cells]), device),
+        }
+    }
+}

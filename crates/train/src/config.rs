@@ -1,0 +1,137 @@
+//! The training config (TOML): the model, the dataset, the recipe, the loss
+//! weights and the augmentations. Every field but the dataset root has the
+//! paper's default.
+
+use std::path::Path;
+
+use fusenav_data::augment::AugmentConfig;
+use fusenav_kitti::dataset::DatasetConfig;
+use serde::{Deserialize, Serialize};
+
+use crate::trainer::TrainError;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    pub model: ModelChoice,
+    pub dataset: DatasetConfig,
+    #[serde(default)]
+    pub recipe: Recipe,
+    #[serde(default)]
+    pub loss: LossWeights,
+    #[serde(default)]
+    pub augment: AugmentConfig,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ModelKind {
+    /// The paper's fusion network (any variant of SPEC section 5).
+    Fusion,
+    /// The TransFuser-style peer.
+    Transfuser,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelChoice {
+    pub kind: ModelKind,
+    /// For `fusion`: full, no-transformer, plain-pointnet, fixed-fusion,
+    /// no-temporal, camera-only, lidar-only.
+    #[serde(default = "default_variant")]
+    pub variant: String,
+}
+
+fn default_variant() -> String {
+    "full".into()
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Recipe {
+    pub batch_size: usize,
+    pub learning_rate: f64,
+    /// The cosine schedule ends here.
+    pub min_learning_rate: f64,
+    /// Linear warm-up from a tenth of the rate, in optimiser steps.
+    pub warmup_steps: usize,
+    pub max_epochs: usize,
+    /// Stop after this many epochs without a better validation loss.
+    pub patience: usize,
+    /// Clip the gradient's global L2 norm to this.
+    pub grad_clip_norm: f32,
+    pub weight_decay: f32,
+    pub seed: u64,
+    /// Threads that load and preprocess samples while the step runs.
+    pub workers: usize,
+    /// A wall-clock budget: no new epoch starts after it.
+    pub time_budget_minutes: Option<f64>,
+    /// Use at most this many training / validation samples (quick runs).
+    pub max_train_samples: Option<usize>,
+    pub max_val_samples: Option<usize>,
+}
+
+impl Default for Recipe {
+    fn default() -> Self {
+        Self {
+            batch_size: 16,
+            learning_rate: 1e-3,
+            min_learning_rate: 1e-5,
+            warmup_steps: 100,
+            max_epochs: 100,
+            patience: 10,
+            grad_clip_norm: 10.0,
+            weight_decay: 1e-4,
+            seed: 2024,
+            workers: 2,
+            time_budget_minutes: None,
+            max_train_samples: None,
+            max_val_samples: None,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LossWeights {
+    /// L1 on the waypoints, metres.
+    pub waypoints: f32,
+    /// Cross-entropy on the command.
+    pub command: f32,
+    /// L1 on the relative pose's translation (m) and rotation (rad).
+    pub pose_translation: f32,
+    pub pose_rotation: f32,
+    /// Cross-entropy on the BEV cells, with per-class weights (free, static, dynamic).
+    pub bev: f32,
+    pub bev_class_weights: [f32; 3],
+}
+
+impl Default for LossWeights {
+    fn default() -> Self {
+        Self {
+            waypoints: 1.0,
+            command: 0.5,
+            pose_translation: 2.0,
+            pose_rotation: 20.0,
+            bev: 0.5,
+            bev_class_weights: [1.0, 3.0, 6.0],
+        }
+    }
+}
+
+impl TrainConfig {
+    pub fn from_toml(path: &Path, text: &str) -> Result<Self, TrainError> {
+        toml::from_str(text).map_err(|e| TrainError::Config {
+            path: path.to_path_buf(),
+            what: e.to_string(),
+        })
+    }
+
+    pub fn read(path: &Path) -> Result<Self, TrainError> {
+        let text = std::fs::read_to_string(path).map_err(|e| TrainError::Config {
+            path: path.to_path_buf(),
+            what: e.to_string(),
+        })?;
+        Self::from_toml(path, &text)
+    }
+}

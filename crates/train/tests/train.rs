@@ -1,0 +1,107 @@
+//! Training on a tiny generated dataset: the loss falls, a run killed
+//! mid-epoch resumes to the same curve as an uninterrupted one, a
+//! non-finite loss stops the run naming the step and keeps the checkpoint.
+
+mod common;
+
+use burn::prelude::Device;
+use fusenav_train::trainer::{read_metrics, TrainError};
+use fusenav_train::{train, Network, TrainOptions};
+
+/// burn's random generator is global to the process: two trainings at once
+/// would draw from it in turns, so these tests run one at a time.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn options(
+    run_dir: &std::path::Path,
+    resume: bool,
+    stop_after_steps: Option<usize>,
+) -> TrainOptions {
+    TrainOptions {
+        run_dir: run_dir.to_path_buf(),
+        resume,
+        device: Device::flex(),
+        stop_after_steps,
+    }
+}
+
+#[test]
+fn resumed_run_matches_an_uninterrupted_one() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    common::tiny_dataset(&data);
+    let config = common::tiny_config(&data);
+
+    let whole = dir.path().join("whole");
+    let report = train(&config, &options(&whole, false, None), &mut |_| {}).unwrap();
+    assert_eq!(report.history.len(), 2);
+    let steps_per_epoch = report.history[0].steps;
+    assert_eq!(steps_per_epoch, 4, "8 samples in batches of 2");
+
+    // Killed one step into the second epoch: only epoch 0 was checkpointed.
+    let killed = dir.path().join("killed");
+    let err = train(
+        &config,
+        &options(&killed, false, Some(steps_per_epoch + 1)),
+        &mut |_| {},
+    )
+    .unwrap_err();
+    assert!(matches!(err, TrainError::Interrupted { .. }), "{err}");
+    assert_eq!(read_metrics(&killed).unwrap().len(), 1);
+    train(&config, &options(&killed, true, None), &mut |_| {}).unwrap();
+
+    let (a, b) = (
+        read_metrics(&whole).unwrap(),
+        read_metrics(&killed).unwrap(),
+    );
+    assert_eq!(a.len(), b.len());
+    for (x, y) in a.iter().zip(&b) {
+        assert!(
+            (x.train_loss - y.train_loss).abs() < 1e-5,
+            "{} vs {}",
+            x.train_loss,
+            y.train_loss
+        );
+        assert!(
+            (x.val_loss - y.val_loss).abs() < 1e-5,
+            "{} vs {}",
+            x.val_loss,
+            y.val_loss
+        );
+    }
+    assert!(a[1].train_loss < a[0].train_loss, "the loss falls: {a:?}");
+    // The best checkpoint loads back as a network.
+    let network = Network::load(&whole.join("checkpoints/best"), &Device::flex()).unwrap();
+    assert_eq!(network.name(), "full");
+}
+
+#[test]
+fn a_non_finite_loss_stops_the_run_and_keeps_the_last_checkpoint() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    common::tiny_dataset(&data);
+    let mut config = common::tiny_config(&data);
+    config.recipe.max_epochs = 1;
+    let run = dir.path().join("run");
+    train(&config, &options(&run, false, None), &mut |_| {}).unwrap();
+    let checkpoint = run.join("checkpoints/last/model.bpk");
+    let before = std::fs::read(&checkpoint).unwrap();
+
+    config.recipe.max_epochs = 3;
+    config.recipe.learning_rate = 1e12;
+    config.recipe.min_learning_rate = 1e12;
+    let err = train(&config, &options(&run, true, None), &mut |_| {}).unwrap_err();
+    let text = err.to_string();
+    assert!(matches!(err, TrainError::NonFinite { .. }), "{text}");
+    assert!(
+        text.contains("at step") && text.contains("checkpoints/last"),
+        "{text}"
+    );
+    assert_eq!(
+        std::fs::read(&checkpoint).unwrap(),
+        before,
+        "the last good checkpoint is untouched"
+    );
+}
