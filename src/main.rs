@@ -20,12 +20,21 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Run the whole experiment on data that needs no download (today: the
-    /// real KITTI fixtures; later stages are listed as not built yet).
+    /// The main job: generate the test data (cached), evaluate the shipped
+    /// model beside the constant-velocity baseline, write a report.
     Demo {
-        /// KITTI fixtures folder (default: $FUSENAV_KITTI, else ../shared/kitti).
+        /// A short run: one test sequence, 60 samples, no corruptions.
         #[arg(long)]
-        kitti: Option<PathBuf>,
+        quick: bool,
+        /// Where the generated dataset lives (reused when present).
+        #[arg(long, default_value = "data/synth")]
+        data: PathBuf,
+        /// The model to evaluate.
+        #[arg(long, default_value = "models/full")]
+        model: PathBuf,
+        /// Report folder.
+        #[arg(long, default_value = "reports/demo")]
+        out: PathBuf,
     },
     /// Detect the KITTI layout at PATH and report sequences, frames, image
     /// sizes, points per scan, calibration and the projection share.
@@ -65,6 +74,33 @@ enum Command {
         #[arg(long, default_value = "cpu")]
         device: String,
     },
+    /// Evaluate models (checkpoint folders, or `cv`) as the paper does.
+    Eval {
+        /// A checkpoint folder (e.g. models/full) or `cv`; repeat for several.
+        #[arg(long = "model", required = true)]
+        models: Vec<String>,
+        /// Dataset root: a KITTI odometry folder (generated or real).
+        #[arg(long, default_value = "data/synth")]
+        data: PathBuf,
+        /// Named split: gt or paper.
+        #[arg(long, default_value = "gt")]
+        split: String,
+        /// Part of the split: train, val or test.
+        #[arg(long, default_value = "test")]
+        part: String,
+        /// `all`, `none`, or a comma-separated list (e.g. lidar_fog,darkness).
+        #[arg(long, default_value = "none")]
+        corruptions: String,
+        /// Severities of each corruption.
+        #[arg(long, value_delimiter = ',', default_value = "1,2,3,4,5")]
+        severities: Vec<u8>,
+        /// Evaluate at most this many samples.
+        #[arg(long)]
+        max_samples: Option<usize>,
+        /// Report folder.
+        #[arg(long, default_value = "reports/eval")]
+        out: PathBuf,
+    },
     /// Convert a raw drive (DATE/DATE_drive_XXXX_sync) to the odometry layout.
     Convert {
         /// The raw drive folder; its calibration is read from the folder above.
@@ -82,7 +118,20 @@ enum Command {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Demo { kitti } => commands::demo::run(kitti),
+        Command::Demo {
+            quick,
+            data,
+            model,
+            out,
+        } => commands::demo::run(
+            commands::demo::DemoArgs {
+                quick,
+                data,
+                model,
+                out,
+            },
+            &commands::device("cpu")?,
+        ),
         Command::Inspect { path, scans } => commands::inspect::run(&path, scans),
         Command::Synth {
             config,
@@ -102,6 +151,32 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             resume,
             device: commands::device(&device)?,
         }),
+        Command::Eval {
+            models,
+            data,
+            split,
+            part,
+            corruptions,
+            severities,
+            max_samples,
+            out,
+        } => {
+            let args = commands::eval::EvalArgs {
+                models,
+                data,
+                split: commands::parse_split(&split)?,
+                part: commands::parse_part(&part)?,
+                corruptions: commands::eval::parse_corruptions(&corruptions)?,
+                severities,
+                max_samples,
+                out,
+            };
+            anyhow::ensure!(
+                args.severities.iter().all(|s| (1..=5).contains(s)),
+                "severities run from 1 to 5"
+            );
+            commands::eval::run(args, &commands::device("cpu")?)
+        }
         Command::Convert {
             drive,
             out,

@@ -1,40 +1,187 @@
-use std::path::PathBuf;
+//! The main job: on a fresh clone, generate the test sequences of the
+//! default dataset (cached), load the shipped model, evaluate it beside the
+//! constant-velocity baseline, print Table I-style results and write a
+//! report folder.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+use burn::prelude::Device;
+use fusenav_data::corrupt::Corruption;
+use fusenav_eval::draw::{bird_view, camera_view};
+use fusenav_eval::report::PAPER_TABLE_I;
+use fusenav_kitti::dataset::{Part, Split};
 
-/// The main job. The pipeline grows issue by issue; until the generator,
-/// network, training and evaluation exist, the demo checks the data layer on
-/// the real KITTI fixtures and says what is still to come.
-pub fn run(kitti: Option<PathBuf>) -> anyhow::Result<()> {
-    let root = match kitti {
-        Some(path) => path,
-        None => fusenav_kitti::fixtures::kitti_fixtures().map_err(anyhow::Error::msg)?,
+use super::eval::{evaluate_models, open_part, report, write_trajectories, Model, ModelResults};
+
+pub struct DemoArgs {
+    pub quick: bool,
+    pub data: PathBuf,
+    pub model: PathBuf,
+    pub out: PathBuf,
+}
+
+/// The default generator config, cut down to the sequences the demo scores.
+fn test_sequences_config(quick: bool) -> anyhow::Result<fusenav_synth::SynthConfig> {
+    let path = Path::new("configs/synth_default.toml");
+    let mut config = super::synth::load_config(path, None, true)?;
+    let keep: Vec<String> = if quick {
+        vec!["09".into()]
+    } else {
+        Split::Gt.sequences(Part::Test)
     };
-    println!(
-        "fusenav demo: reading the real KITTI fixtures at {}\n",
-        root.display()
+    config.sequences.retain(|s| keep.contains(&s.id));
+    anyhow::ensure!(
+        !config.sequences.is_empty(),
+        "{}: has no test sequence {keep:?}",
+        path.display()
     );
-    let reports = super::inspect::inspect(&root, 20)
-        .with_context(|| format!("inspecting {}", root.display()))?;
-    let mut odometry_frames = 0;
-    let mut odometry_length_m = 0.0;
-    for report in &reports {
-        if report.layout == fusenav_kitti::Layout::Odometry {
-            odometry_frames += report.frames;
-            odometry_length_m += report.path_length_m.unwrap_or(0.0);
-        } else {
-            println!("{report}");
+    Ok(config)
+}
+
+/// The peers of Table I that are not shipped trained yet.
+const UNTRAINED_PEERS: [&str; 3] = ["TransFuser-style peer", "camera-only", "LiDAR-only"];
+
+fn table_one(results: &[ModelResults]) -> String {
+    let mut md = String::from("| method (measured here) | NA (%) | ADE (m) | LP (m) | LP@1 (m) | scenario RI |\n|---|---|---|---|---|---|\n");
+    for r in results {
+        if let Some(s) = r.clean.overall() {
+            let ri = fusenav_eval::robustness::scenario_robustness(&r.clean)
+                .map_or("-".into(), |x| format!("{:.2}", x.ri));
+            let lp = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.3}"));
+            let _ = writeln!(
+                md,
+                "| {} | {:.1} | {:.2} | {} | {} | {ri} |",
+                r.model,
+                100.0 * s.na,
+                s.ade_m,
+                lp(s.lp_m),
+                lp(s.lp1_m)
+            );
         }
     }
-    let odometry = reports
-        .iter()
-        .filter(|r| r.layout == fusenav_kitti::Layout::Odometry)
-        .count();
-    println!(
-        "odometry ground truth: {odometry} sequences, {odometry_frames} frames, {:.1} km driven\n",
-        odometry_length_m / 1000.0
+    for peer in UNTRAINED_PEERS {
+        let _ = writeln!(md, "| {peer} | not trained yet | | | | |");
+    }
+    md
+}
+
+/// Draws the test frame with the largest turn, the model's prediction beside the truth.
+fn example_pictures(
+    results: &ModelResults,
+    set: &fusenav_data::SampleSet,
+    out: &Path,
+) -> anyhow::Result<()> {
+    let Some((index, frame)) = results.clean.frames.iter().enumerate().max_by(|a, b| {
+        a.1.waypoints_true[9][1]
+            .abs()
+            .total_cmp(&b.1.waypoints_true[9][1].abs())
+    }) else {
+        return Ok(());
+    };
+    let sample = set.load(index)?;
+    let predicted = frame.prediction.waypoints;
+    if let Some(image) = camera_view(sample.current(), &sample.targets.waypoints, &predicted) {
+        fusenav_kitti::image::write_png(&out.join("example_camera.png"), &image)?;
+    }
+    let bev = bird_view(
+        sample.current(),
+        &sample.bev,
+        &sample.targets.waypoints,
+        &predicted,
+        sample.targets.goal,
     );
-    println!("not built yet: the scene generator (fusenav synth), the fusion network, training,");
-    println!("evaluation and the real-time runtime. See the issues and README for the plan.");
+    fusenav_kitti::image::write_png(&out.join("example_bev.png"), &bev)?;
+    Ok(())
+}
+
+pub fn run(args: DemoArgs, device: &Device) -> anyhow::Result<()> {
+    let started = std::time::Instant::now();
+    // Load the model first: a missing or broken checkpoint fails before any long work.
+    let model = Model::load(&args.model.to_string_lossy(), device).with_context(|| {
+        format!(
+            "the demo needs the shipped model at {} (train one with `fusenav train --config configs/shipped_full.toml`)",
+            args.model.display()
+        )
+    })?;
+    let config = test_sequences_config(args.quick)?;
+    println!(
+        "fusenav demo{}: generating (or reusing) {} test frames under {}",
+        if args.quick { " --quick" } else { "" },
+        config.total_frames(),
+        args.data.display()
+    );
+    super::synth::generate(&config, &args.data)?;
+    let split = if args.quick {
+        Split::Custom(fusenav_kitti::dataset::CustomSplit {
+            train: vec![],
+            val: vec![],
+            test: vec!["09".into()],
+        })
+    } else {
+        Split::Gt
+    };
+    let set = open_part(&args.data, &split, Part::Test)?;
+    let max_samples = args.quick.then_some(60);
+    let (corruptions, severities): (Vec<Corruption>, Vec<u8>) = if args.quick {
+        (Vec::new(), Vec::new())
+    } else {
+        (
+            vec![
+                Corruption::CameraMissing,
+                Corruption::LidarMissing,
+                Corruption::Darkness,
+                Corruption::LidarFog,
+            ],
+            vec![3],
+        )
+    };
+    println!(
+        "evaluating {} and the constant-velocity baseline on {} test samples",
+        model.label(),
+        max_samples.unwrap_or(set.len()).min(set.len())
+    );
+    let models = [model, Model::ConstantVelocity];
+    let results = evaluate_models(
+        &models,
+        &set,
+        &corruptions,
+        &severities,
+        max_samples,
+        device,
+    )?;
+
+    let mut md = String::from("# fusenav demo\n\n");
+    let _ = writeln!(
+        md,
+        "Test part: {} samples of the generated dataset at {}.\n",
+        results[0].clean.frames.len(),
+        args.data.display()
+    );
+    let _ = writeln!(md, "## Table I (measured)\n\n{}\n## Table I (the paper, quoted)\n\n{PAPER_TABLE_I}\nThe paper's MMFusion cannot be identified; FPS comes with the runtime (`fusenav run`, not built yet).\n", table_one(&results));
+    md.push_str(&report(&results));
+    let _ = writeln!(
+        md,
+        "\n![camera](example_camera.png)\n\n![bird's-eye view](example_bev.png)\n"
+    );
+    let _ = writeln!(md, "Finished in {:.0} s.", started.elapsed().as_secs_f64());
+    println!("\n{}", table_one(&results));
+    println!("quoted from the paper:\n{PAPER_TABLE_I}");
+
+    let write = |name: &str, bytes: &[u8]| {
+        let path = args.out.join(name);
+        fusenav_core::atomic::write(&path, bytes)
+            .with_context(|| format!("writing {}", path.display()))
+    };
+    write("report.md", md.as_bytes())?;
+    write("results.json", &serde_json::to_vec_pretty(&results)?)?;
+    write_trajectories(&results, &set, &args.out)?;
+    example_pictures(&results[0], &set, &args.out)?;
+    println!(
+        "report: {} ({:.0} s)",
+        args.out.join("report.md").display(),
+        started.elapsed().as_secs_f64()
+    );
     Ok(())
 }

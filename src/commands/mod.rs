@@ -1,5 +1,6 @@
 pub mod convert;
 pub mod demo;
+pub mod eval;
 pub mod inspect;
 pub mod synth;
 pub mod train;
@@ -12,5 +13,24 @@ pub fn device(name: &str) -> anyhow::Result<burn::prelude::Device> {
             "device `{other}` is not built in: this build has `cpu`; GPU backends need \
              `cargo build --release --features wgpu` (or `cuda`)"
         ),
+    }
+}
+
+pub fn parse_split(name: &str) -> anyhow::Result<fusenav_kitti::dataset::Split> {
+    use fusenav_kitti::dataset::Split;
+    match name {
+        "gt" => Ok(Split::Gt),
+        "paper" => Ok(Split::Paper),
+        other => anyhow::bail!("unknown split `{other}`; known: gt, paper"),
+    }
+}
+
+pub fn parse_part(name: &str) -> anyhow::Result<fusenav_kitti::dataset::Part> {
+    use fusenav_kitti::dataset::Part;
+    match name {
+        "train" => Ok(Part::Train),
+        "val" => Ok(Part::Val),
+        "test" => Ok(Part::Test),
+        other => anyhow::bail!("unknown part `{other}`; known: train, val, test"),
     }
 }

@@ -6,7 +6,7 @@ use serde::Serialize;
 
 /// Frames with at least this many moving objects within 40 m count as a
 /// dynamic-obstacle scenario even in normal traffic.
-pub const DYNAMIC_NEARBY_MIN: usize = 3;
+pub const DYNAMIC_NEARBY_MIN: usize = 8;
 
 /// One adverse condition of the robustness index, or the reference.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]

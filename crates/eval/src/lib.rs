@@ -4,9 +4,12 @@
 //! and the odometry metrics of the chained relative poses.
 
 pub mod baseline;
+mod bev_colours;
 pub mod conditions;
+pub mod draw;
 pub mod evaluate;
 pub mod predictor;
+pub mod report;
 pub mod robustness;
 
 pub use evaluate::{evaluate, EvalOptions, EvalResult, FrameResult, Summary};

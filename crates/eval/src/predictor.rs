@@ -10,7 +10,9 @@ pub struct Prediction {
     pub command: usize,
     /// dT_t: translation (m), rotation vector (rad).
     pub relative_pose: [f32; 6],
-    /// Classes of the 64x64 BEV grid (`fusenav_kitti::sidecar` layout), if predicted.
+    /// Classes of the 64x64 BEV grid (`fusenav_kitti::sidecar` layout), if
+    /// predicted; scored per frame, too bulky for the JSON results.
+    #[serde(skip)]
     pub bev: Option<Vec<u8>>,
     /// (camera, LiDAR), for models that fuse by reliability.
     pub reliability: Option<[f32; 2]>,

@@ -1,0 +1,140 @@
+//! Pictures of one frame for reports: the camera image with the LiDAR points
+//! and the true and predicted paths projected into it, and a bird's-eye view
+//! with the BEV ground truth, the points and both paths.
+
+use fusenav_data::FrameData;
+use fusenav_kitti::sidecar::{
+    BevClass, BevGrid, BEV_CELL_M, BEV_COLS, BEV_HALF_WIDTH_M, BEV_MAX_X_M, BEV_ROWS,
+};
+use image::{Rgb, RgbImage};
+
+use crate::bev_colours::{class_colour, range_colour};
+
+pub const TRUTH: Rgb<u8> = Rgb([40, 220, 60]);
+pub const PREDICTED: Rgb<u8> = Rgb([240, 40, 40]);
+/// Where the road is, in the ego frame: the Velodyne is 1.73 m above it.
+const GROUND_Z_M: f32 = -1.73;
+/// Pixels a BEV cell is drawn with.
+const BEV_PIXELS_PER_CELL: u32 = 6;
+
+fn disc(image: &mut RgbImage, x: f32, y: f32, radius: f32, colour: Rgb<u8>) {
+    let r = radius.ceil() as i64;
+    let (cx, cy) = (x.round() as i64, y.round() as i64);
+    for dy in -r..=r {
+        for dx in -r..=r {
+            let (px, py) = (cx + dx, cy + dy);
+            if (dx * dx + dy * dy) as f32 <= radius * radius
+                && px >= 0
+                && py >= 0
+                && (px as u32) < image.width()
+                && (py as u32) < image.height()
+            {
+                image.put_pixel(px as u32, py as u32, colour);
+            }
+        }
+    }
+}
+
+fn line(image: &mut RgbImage, from: (f32, f32), to: (f32, f32), width: f32, colour: Rgb<u8>) {
+    let steps = ((to.0 - from.0).hypot(to.1 - from.1).ceil() as usize).clamp(1, 10_000);
+    for i in 0..=steps {
+        let t = i as f32 / steps as f32;
+        disc(
+            image,
+            from.0 + t * (to.0 - from.0),
+            from.1 + t * (to.1 - from.1),
+            width / 2.0,
+            colour,
+        );
+    }
+}
+
+fn polyline(image: &mut RgbImage, points: &[(f32, f32)], width: f32, colour: Rgb<u8>) {
+    for w in points.windows(2) {
+        line(image, w[0], w[1], width, colour);
+    }
+}
+
+/// The camera image with points coloured by range and both paths on the road.
+pub fn camera_view(
+    frame: &FrameData,
+    truth: &[[f32; 2]],
+    predicted: &[[f32; 2]],
+) -> Option<RgbImage> {
+    let mut image = frame.image.present()?.clone();
+    let projection = frame.projection?;
+    if let Some(scan) = frame.scan.present() {
+        for p in scan.points.iter().step_by(3) {
+            let hit = projection.project(p.xyz());
+            if hit.inside {
+                disc(&mut image, hit.u, hit.v, 1.0, range_colour(p.range_m()));
+            }
+        }
+    }
+    for (path, colour) in [(truth, TRUTH), (predicted, PREDICTED)] {
+        // From just ahead of the car, where the camera starts to see the road.
+        let pixels: Vec<(f32, f32)> = std::iter::once([3.0, 0.0])
+            .chain(path.iter().copied())
+            .map(|[x, y]| projection.project([x, y, GROUND_Z_M]))
+            .filter(|hit| hit.depth_m > 1.0 && hit.u.is_finite())
+            .map(|hit| (hit.u, hit.v))
+            .collect();
+        polyline(&mut image, &pixels, 3.0, colour);
+    }
+    Some(image)
+}
+
+/// Pixel of ego (x, y) in the bird's-eye view (driving direction up).
+fn bev_pixel(x: f32, y: f32) -> (f32, f32) {
+    let scale = BEV_PIXELS_PER_CELL as f32 / BEV_CELL_M;
+    ((BEV_HALF_WIDTH_M - y) * scale, (BEV_MAX_X_M - x) * scale)
+}
+
+/// The BEV ground truth, the points, both paths and the goal.
+pub fn bird_view(
+    frame: &FrameData,
+    bev: &BevGrid,
+    truth: &[[f32; 2]],
+    predicted: &[[f32; 2]],
+    goal: [f32; 2],
+) -> RgbImage {
+    let (w, h) = (
+        BEV_COLS as u32 * BEV_PIXELS_PER_CELL,
+        BEV_ROWS as u32 * BEV_PIXELS_PER_CELL,
+    );
+    let mut image = RgbImage::from_pixel(w, h, Rgb([20, 20, 24]));
+    for row in 0..BEV_ROWS {
+        for col in 0..BEV_COLS {
+            let class = bev.get(row, col);
+            if class != BevClass::Free {
+                for dy in 0..BEV_PIXELS_PER_CELL {
+                    for dx in 0..BEV_PIXELS_PER_CELL {
+                        let (px, py) = (
+                            col as u32 * BEV_PIXELS_PER_CELL + dx,
+                            row as u32 * BEV_PIXELS_PER_CELL + dy,
+                        );
+                        image.put_pixel(px, py, class_colour(class));
+                    }
+                }
+            }
+        }
+    }
+    if let Some(scan) = frame.scan.present() {
+        for p in &scan.points {
+            let (px, py) = bev_pixel(p.x, p.y);
+            if px >= 0.0 && py >= 0.0 && (px as u32) < w && (py as u32) < h {
+                image.put_pixel(px as u32, py as u32, range_colour(p.range_m()));
+            }
+        }
+    }
+    for (path, colour) in [(truth, TRUTH), (predicted, PREDICTED)] {
+        let pixels: Vec<(f32, f32)> = std::iter::once([0.0, 0.0])
+            .chain(path.iter().copied())
+            .map(|[x, y]| bev_pixel(x, y))
+            .collect();
+        polyline(&mut image, &pixels, 3.0, colour);
+    }
+    let (gx, gy) = bev_pixel(goal[0], goal[1]);
+    disc(&mut image, gx, gy, 5.0, Rgb([60, 140, 255]));
+    image
+}
