@@ -7,6 +7,11 @@ use clap::{Parser, Subcommand};
 
 mod commands;
 
+/// Counts allocations, for the per-module peak bytes of `fusenav model summary`.
+#[global_allocator]
+static ALLOCATOR: fusenav_model::summary::CountingAllocator =
+    fusenav_model::summary::CountingAllocator::new();
+
 #[derive(Parser, Debug)]
 #[command(
     name = "fusenav",
@@ -101,6 +106,25 @@ enum Command {
         #[arg(long, default_value = "reports/eval")]
         out: PathBuf,
     },
+    /// The network: `fusenav model summary` prints parameters, batch-1
+    /// forward time and peak bytes per module for every variant.
+    Model {
+        #[command(subcommand)]
+        command: ModelCommand,
+    },
+    /// Stream a sequence (odometry or raw layout) through the network frame
+    /// by frame; JSON lines, a KITTI trajectory and a summary.
+    Run {
+        path: PathBuf,
+        #[arg(long, default_value = "models/full")]
+        model: PathBuf,
+        /// Output folder (default runs/stream/<sequence>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Pace frames at their timestamps and drop those that come while busy.
+        #[arg(long)]
+        realtime: bool,
+    },
     /// Convert a raw drive (DATE/DATE_drive_XXXX_sync) to the odometry layout.
     Convert {
         /// The raw drive folder; its calibration is read from the folder above.
@@ -113,6 +137,18 @@ enum Command {
         /// Replace an existing sequence of that number.
         #[arg(long)]
         overwrite: bool,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+enum ModelCommand {
+    Summary {
+        /// Only this variant (default: all).
+        #[arg(long)]
+        variant: Option<String>,
+        /// Timed forward passes per module.
+        #[arg(long, default_value_t = 15)]
+        repeats: usize,
     },
 }
 
@@ -176,6 +212,18 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 "severities run from 1 to 5"
             );
             commands::eval::run(args, &commands::device("cpu")?)
+        }
+        Command::Model {
+            command: ModelCommand::Summary { variant, repeats },
+        } => commands::model::summary(variant, repeats, &commands::device("cpu")?),
+        Command::Run {
+            path,
+            model,
+            out,
+            realtime,
+        } => {
+            let out = out.unwrap_or_else(|| commands::run::default_out(&path));
+            commands::run::run_sequence(&path, &model, &out, realtime, &commands::device("cpu")?)
         }
         Command::Convert {
             drive,

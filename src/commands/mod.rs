@@ -2,6 +2,8 @@ pub mod convert;
 pub mod demo;
 pub mod eval;
 pub mod inspect;
+pub mod model;
+pub mod run;
 pub mod synth;
 pub mod train;
 

@@ -99,8 +99,20 @@ pub fn targets_at(ego_poses: &[Pose], t: usize) -> Option<Targets> {
 
     let relative_pose = relative_pose_vector(&relative(&ego_poses[t - 1], here));
 
+    Some(Targets {
+        waypoints,
+        command,
+        relative_pose,
+        goal: goal_at(ego_poses, t),
+    })
+}
+
+/// The goal of frame t, as a global planner would give it: the ego-frame
+/// (x, y) of the first future frame more than [`GOAL_DISTANCE_M`] along the
+/// path (the last frame if none).
+pub fn goal_at(ego_poses: &[Pose], t: usize) -> [f32; 2] {
     let mut distance = 0.0;
-    let mut goal_frame = ego_poses.len() - 1;
+    let mut goal_frame = ego_poses.len().saturating_sub(1);
     for i in t + 1..ego_poses.len() {
         distance += (ego_poses[i].translation.vector - ego_poses[i - 1].translation.vector).norm();
         if distance > GOAL_DISTANCE_M {
@@ -108,12 +120,10 @@ pub fn targets_at(ego_poses: &[Pose], t: usize) -> Option<Targets> {
             break;
         }
     }
-    Some(Targets {
-        waypoints,
-        command,
-        relative_pose,
-        goal: in_ego(&ego_poses[goal_frame]),
-    })
+    let p = relative(&ego_poses[t], &ego_poses[goal_frame])
+        .translation
+        .vector;
+    [p.x as f32, p.y as f32]
 }
 
 /// A relative pose as (translation, rotation vector): the plain translation,

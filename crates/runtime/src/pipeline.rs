@@ -399,7 +399,14 @@ impl Driver {
             ));
         }
         let model_started = Instant::now();
-        let decision = input.map(|input| policy.step(input));
+        let decision = match input.map(|input| policy.step(input)) {
+            Some(Ok(decision)) => Some(decision),
+            Some(Err(e)) => {
+                read.faults.push(format!("frame {index}: {e}"));
+                None
+            }
+            None => None,
+        };
         let model_ms = ms(model_started);
         let both_present =
             read.frame.image.present().is_some() && read.frame.scan.present().is_some();

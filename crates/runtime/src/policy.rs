@@ -30,5 +30,6 @@ pub trait Preprocess: Send + Sync + 'static {
 pub trait Policy {
     type Input;
 
-    fn step(&mut self, input: Self::Input) -> Decision;
+    /// A decision, or why there is none (the frame is then skipped).
+    fn step(&mut self, input: Self::Input) -> Result<Decision, String>;
 }

@@ -31,20 +31,20 @@ struct Forward {
 impl Policy for Forward {
     type Input = (bool, usize);
 
-    fn step(&mut self, (image, points): (bool, usize)) -> Decision {
+    fn step(&mut self, (image, points): (bool, usize)) -> Result<Decision, String> {
         self.steps += 1;
         let weights = match (image, points > 0) {
             (true, true) => [0.5, 0.5],
             (true, false) => [1.0, 0.0],
             _ => [0.0, 1.0],
         };
-        Decision {
+        Ok(Decision {
             waypoints: std::array::from_fn(|k| [2.0 * (k + 1) as f32, 0.0]),
             command: 0,
             relative_pose: [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             reliability: weights,
             fusion_weights: weights,
-        }
+        })
     }
 }
 
@@ -172,7 +172,7 @@ struct Slow(Forward);
 impl Policy for Slow {
     type Input = (bool, usize);
 
-    fn step(&mut self, input: (bool, usize)) -> Decision {
+    fn step(&mut self, input: (bool, usize)) -> Result<Decision, String> {
         std::thread::sleep(std::time::Duration::from_millis(250));
         self.0.step(input)
     }
