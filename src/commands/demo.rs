@@ -169,11 +169,7 @@ pub fn run(args: DemoArgs, device: &Device) -> anyhow::Result<()> {
     println!("\n{}", table_one(&results));
     println!("quoted from the paper:\n{PAPER_TABLE_I}");
 
-    let write = |name: &str, bytes: &[u8]| {
-        let path = args.out.join(name);
-        fusenav_core::atomic::write(&path, bytes)
-            .with_context(|| format!("writing {}", path.display()))
-    };
+    let write = |name: &str, bytes: &[u8]| super::write_file(&args.out, name, bytes);
     write("report.md", md.as_bytes())?;
     write("results.json", &serde_json::to_vec_pretty(&results)?)?;
     write_trajectories(&results, &set, &args.out)?;

@@ -295,11 +295,7 @@ pub fn run(args: EvalArgs, device: &Device) -> anyhow::Result<()> {
     )?;
     let md = report(&results);
     println!("{md}");
-    let write = |name: &str, bytes: &[u8]| {
-        let path = args.out.join(name);
-        fusenav_core::atomic::write(&path, bytes)
-            .with_context(|| format!("writing {}", path.display()))
-    };
+    let write = |name: &str, bytes: &[u8]| super::write_file(&args.out, name, bytes);
     write("report.md", md.as_bytes())?;
     write("results.json", &serde_json::to_vec_pretty(&results)?)?;
     write_trajectories(&results, &set, &args.out)?;

@@ -36,3 +36,10 @@ pub fn parse_part(name: &str) -> anyhow::Result<fusenav_kitti::dataset::Part> {
         other => anyhow::bail!("unknown part `{other}`; known: train, val, test"),
     }
 }
+
+/// Writes `out/name` atomically, naming the file in the error.
+pub fn write_file(out: &std::path::Path, name: &str, bytes: &[u8]) -> anyhow::Result<()> {
+    use anyhow::Context;
+    let path = out.join(name);
+    fusenav_core::atomic::write(&path, bytes).with_context(|| format!("writing {}", path.display()))
+}

@@ -30,6 +30,24 @@ impl std::fmt::Display for ImageSize {
     }
 }
 
+/// Pixels of an image resized from `from` to `to`, from its pixels at
+/// `from` (pixel-centre convention, see the module docs).
+pub fn resize_pixels(from: ImageSize, to: ImageSize) -> Matrix3<f64> {
+    let sx = f64::from(to.width) / f64::from(from.width);
+    let sy = f64::from(to.height) / f64::from(from.height);
+    Matrix3::new(
+        sx,
+        0.0,
+        0.5 * sx - 0.5,
+        0.0,
+        sy,
+        0.5 * sy - 0.5,
+        0.0,
+        0.0,
+        1.0,
+    )
+}
+
 /// Where a point lands: pixel coordinates, depth along the optical axis, and
 /// whether it is in front of the camera and inside the image.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -59,20 +77,7 @@ impl Projection {
 
     /// The same camera seen through the image resized to `size`.
     pub fn resized(&self, size: ImageSize) -> Self {
-        let sx = f64::from(size.width) / f64::from(self.size.width);
-        let sy = f64::from(size.height) / f64::from(self.size.height);
-        let pixel_from_pixel = Matrix3::new(
-            sx,
-            0.0,
-            0.5 * sx - 0.5,
-            0.0,
-            sy,
-            0.5 * sy - 0.5,
-            0.0,
-            0.0,
-            1.0,
-        );
-        Self::new(pixel_from_pixel * self.pixel_from_velo, size)
+        Self::new(resize_pixels(self.size, size) * self.pixel_from_velo, size)
     }
 
     /// Projects one point given in the Velodyne frame.

@@ -2,7 +2,6 @@
 //! drive's scans and images (repeated to 30 frames) with the first 30 real
 //! ground-truth poses of odometry sequence 00.
 
-use std::fs;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -17,39 +16,8 @@ use rand::SeedableRng;
 const FRAMES: usize = 30;
 
 fn build(dir: &Path) -> PathBuf {
-    let kitti = fusenav_kitti::fixtures::kitti_fixtures().unwrap_or_else(|m| panic!("{m}"));
-    let raw = kitti.join("raw/2011_09_26/2011_09_26_drive_unknown_sync");
-    let out = dir.join("odometry");
-    fusenav_kitti::convert::convert_raw_drive(&raw, &out, "00", false, &mut |_, _| {}).unwrap();
-    let seq = out.join("sequences/00");
-    for i in 20..FRAMES {
-        fs::copy(
-            seq.join(format!("velodyne/{:06}.bin", i - 20)),
-            seq.join(format!("velodyne/{i:06}.bin")),
-        )
-        .unwrap();
-        fs::copy(
-            seq.join(format!("image_2/{:06}.png", i - 20)),
-            seq.join(format!("image_2/{i:06}.png")),
-        )
-        .unwrap();
-    }
-    let times: String = (0..FRAMES)
-        .map(|i| format!("{:e}\n", i as f64 * 0.1))
-        .collect();
-    fs::write(seq.join("times.txt"), times).unwrap();
-    let poses = fs::read_to_string(kitti.join("odometry/poses/00.txt")).unwrap();
-    fs::create_dir_all(out.join("poses")).unwrap();
-    fs::write(
-        out.join("poses/00.txt"),
-        poses
-            .lines()
-            .take(FRAMES)
-            .map(|l| format!("{l}\n"))
-            .collect::<String>(),
-    )
-    .unwrap();
-    seq
+    fusenav_kitti::fixtures::odometry_sequence_from_raw(&dir.join("odometry"), FRAMES)
+        .unwrap_or_else(|m| panic!("{m}"))
 }
 
 fn open(seq: &Path) -> SampleSet {

@@ -2,7 +2,6 @@
 //! scores perfectly, an offset predictor fails NA, the constant-velocity
 //! baseline lands in between, corruptions reach the predictor.
 
-use std::fs;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -18,38 +17,8 @@ const FRAMES: usize = 60;
 /// The raw fixture's 20 scans and images repeated to 60 frames, with the
 /// first 60 real poses of odometry sequence 00.
 fn sample_set(dir: &Path) -> Arc<SampleSet> {
-    let kitti = fusenav_kitti::fixtures::kitti_fixtures().unwrap_or_else(|m| panic!("{m}"));
-    let raw = kitti.join("raw/2011_09_26/2011_09_26_drive_unknown_sync");
-    let out = dir.join("odometry");
-    fusenav_kitti::convert::convert_raw_drive(&raw, &out, "00", false, &mut |_, _| {}).unwrap();
-    let seq = out.join("sequences/00");
-    for i in 20..FRAMES {
-        fs::copy(
-            seq.join(format!("velodyne/{:06}.bin", i % 20)),
-            seq.join(format!("velodyne/{i:06}.bin")),
-        )
-        .unwrap();
-        fs::copy(
-            seq.join(format!("image_2/{:06}.png", i % 20)),
-            seq.join(format!("image_2/{i:06}.png")),
-        )
-        .unwrap();
-    }
-    let times: String = (0..FRAMES)
-        .map(|i| format!("{:e}\n", i as f64 * 0.1))
-        .collect();
-    fs::write(seq.join("times.txt"), times).unwrap();
-    let poses = fs::read_to_string(kitti.join("odometry/poses/00.txt")).unwrap();
-    fs::create_dir_all(out.join("poses")).unwrap();
-    fs::write(
-        out.join("poses/00.txt"),
-        poses
-            .lines()
-            .take(FRAMES)
-            .map(|l| format!("{l}\n"))
-            .collect::<String>(),
-    )
-    .unwrap();
+    let seq = fusenav_kitti::fixtures::odometry_sequence_from_raw(&dir.join("odometry"), FRAMES)
+        .unwrap_or_else(|m| panic!("{m}"));
     let window = WindowConfig::default();
     let index = DatasetIndex::from_sequences(
         Part::Test,

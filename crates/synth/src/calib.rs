@@ -7,7 +7,6 @@ use std::path::Path;
 use fusenav_core::ImageSize;
 use fusenav_kitti::calib::parse_raw_calib;
 use fusenav_kitti::Calibration;
-use nalgebra::Matrix3;
 
 use crate::error::Result;
 
@@ -41,19 +40,7 @@ pub fn kitti_calibration(size: ImageSize) -> Result<Calibration> {
         Path::new("2011_09_26/calib_velo_to_cam.txt"),
         VELO_TO_CAM,
     )?;
-    let sx = f64::from(size.width) / f64::from(KITTI_IMAGE_SIZE.width);
-    let sy = f64::from(size.height) / f64::from(KITTI_IMAGE_SIZE.height);
-    let pixel_from_pixel = Matrix3::new(
-        sx,
-        0.0,
-        0.5 * sx - 0.5,
-        0.0,
-        sy,
-        0.5 * sy - 0.5,
-        0.0,
-        0.0,
-        1.0,
-    );
+    let pixel_from_pixel = fusenav_core::projection::resize_pixels(KITTI_IMAGE_SIZE, size);
     for p in &mut calib.pixel_from_rect {
         *p = pixel_from_pixel * *p;
     }
