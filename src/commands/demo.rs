@@ -159,7 +159,7 @@ pub fn run(args: DemoArgs, device: &Device) -> anyhow::Result<()> {
         results[0].clean.frames.len(),
         args.data.display()
     );
-    let _ = writeln!(md, "## Table I (measured)\n\n{}\n## Table I (the paper, quoted)\n\n{PAPER_TABLE_I}\nThe paper's MMFusion cannot be identified; FPS comes with the runtime (`fusenav run`, not built yet).\n", table_one(&results));
+    let _ = writeln!(md, "## Table I (measured)\n\n{}\n## Table I (the paper, quoted)\n\n{PAPER_TABLE_I}\nThe paper's MMFusion cannot be identified; FPS is measured by the runtime (`fusenav run`), see the README.\n", table_one(&results));
     md.push_str(&report(&results));
     let _ = writeln!(
         md,
