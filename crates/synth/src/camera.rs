@@ -12,9 +12,9 @@ use rayon::prelude::*;
 
 use crate::geometry::{Ray, V3};
 use crate::light::Environment;
-use crate::materials::{ground_surface, Rgb};
+use crate::materials::Rgb;
 use crate::noise::gaussian;
-use crate::scene::{FrameScene, HitKind, NO_OBJECT};
+use crate::scene::{FrameScene, NO_OBJECT};
 use crate::weather::precipitation;
 
 /// Farther than this the camera sees sky.
@@ -192,15 +192,7 @@ fn shade_ray(
             NO_OBJECT,
         );
     };
-    let surface = match &hit.kind {
-        HitKind::Ground(sample) => {
-            ground_surface(*sample, hit.point.x, hit.point.y, &env.conditions)
-        }
-        HitKind::Object(prim, shape_hit) => {
-            prim.material
-                .surface(&prim.shape, shape_hit, &env.conditions)
-        }
-    };
+    let surface = hit.surface(&env.conditions);
     let facing_sun = env.sun[0] > 0.05 && hit.normal.dot(&env.sun_dir) > 0.0;
     let sunlit = facing_sun
         && !scene.occluded(

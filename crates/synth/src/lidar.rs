@@ -11,9 +11,8 @@ use crate::camera::world_from_ego;
 use crate::config::LidarConfig;
 use crate::geometry::{Ray, V3};
 use crate::light::Environment;
-use crate::materials::ground_surface;
 use crate::noise::{gaussian, unit};
-use crate::scene::{FrameScene, HitKind};
+use crate::scene::FrameScene;
 use crate::weather::LidarWeather;
 
 const TOP_DEG: f32 = 2.0;
@@ -107,15 +106,7 @@ fn echo(
     id: u64,
 ) -> Option<(f32, f32)> {
     let true_echo = scene.cast(ray, config.max_range_m).and_then(|hit| {
-        let surface = match &hit.kind {
-            HitKind::Ground(sample) => {
-                ground_surface(*sample, hit.point.x, hit.point.y, &env.conditions)
-            }
-            HitKind::Object(prim, shape_hit) => {
-                prim.material
-                    .surface(&prim.shape, shape_hit, &env.conditions)
-            }
-        };
+        let surface = hit.surface(&env.conditions);
         let r = hit.t;
         let incidence = hit.normal.dot(&ray.dir).abs();
         let transmission = (-2.0 * weather.extinction_per_m * r).exp();

@@ -7,7 +7,7 @@ use fusenav_kitti::sidecar::ObjectClass;
 use crate::agents::Agent;
 use crate::bvh::{Bvh, HasShape};
 use crate::geometry::{Ray, Shape, ShapeHit, V3};
-use crate::materials::Material;
+use crate::materials::{ground_surface, Conditions, Material, Surface};
 use crate::road::{RoadNetwork, RoadSample};
 
 /// Object id of the ground and the sky in id buffers.
@@ -68,6 +68,20 @@ pub struct Hit<'a> {
     pub point: V3,
     pub normal: V3,
     pub kind: HitKind<'a>,
+}
+
+impl Hit<'_> {
+    /// What the ray met: colour, reflectivity and the like, under `conditions`.
+    pub fn surface(&self, conditions: &Conditions) -> Surface {
+        match &self.kind {
+            HitKind::Ground(sample) => {
+                ground_surface(*sample, self.point.x, self.point.y, conditions)
+            }
+            HitKind::Object(prim, shape_hit) => {
+                prim.material.surface(&prim.shape, shape_hit, conditions)
+            }
+        }
+    }
 }
 
 impl Hit<'_> {
