@@ -54,8 +54,8 @@ fn table_one(results: &[ModelResults]) -> String {
                 md,
                 "| {} | {:.1} | {:.2} | {} | {} | {ri} |",
                 r.model,
-                100.0 * s.na,
-                s.ade_m,
+                100.0 * s.navigation.na,
+                s.navigation.ade_m,
                 lp(s.lp_m),
                 lp(s.lp1_m)
             );

@@ -11,7 +11,7 @@ use fusenav_data::targets::pose_from_relative_vector;
 use fusenav_data::{SampleData, SampleSet};
 use fusenav_kitti::sidecar::FrameRecord;
 use fusenav_metrics::bev::{BevIou, BevIouSummary};
-use fusenav_metrics::navigation::{ade, fde, NavigationScores};
+use fusenav_metrics::navigation::{ade, fde, NavigationScores, NavigationSummary};
 use fusenav_metrics::odometry::{
     absolute_trajectory_error, relative_errors, segment_errors_of_poses, RelativeErrors,
 };
@@ -87,12 +87,9 @@ pub struct EvalResult {
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Summary {
-    pub frames: usize,
-    pub na: f64,
-    pub ade_m: f64,
-    pub fde_m: f64,
-    pub command_accuracy: f64,
-    pub command_macro_f1: f64,
+    /// Frames, NA, ADE, FDE and the command scores.
+    #[serde(flatten)]
+    pub navigation: NavigationSummary,
     pub lp_m: Option<f64>,
     pub lp1_m: Option<f64>,
     pub bev: Option<BevIouSummary>,
@@ -142,12 +139,7 @@ impl EvalResult {
             .filter_map(|f| f.prediction.fusion_weights)
             .collect();
         Some(Summary {
-            frames: nav.frames,
-            na: nav.na,
-            ade_m: nav.ade_m,
-            fde_m: nav.fde_m,
-            command_accuracy: nav.command_accuracy,
-            command_macro_f1: nav.command_macro_f1,
+            navigation: nav,
             lp_m: mean(frames.iter().filter_map(|f| f.lp_m)),
             lp1_m: mean(frames.iter().filter_map(|f| f.lp1_m)),
             bev: bev.map(|b| b.summary()),

@@ -24,17 +24,18 @@ pub fn summary_table(rows: &[(String, Summary)]) -> String {
         let weights = s
             .fusion_weights
             .map_or("-".into(), |w| format!("{:.2} / {:.2}", w[0], w[1]));
+        let n = &s.navigation;
         let _ = writeln!(
             out,
             "| {name} | {:.1} | {:.2} | {:.2} | {:.1} | {:.3} | {} | {} | {iou} | {weights} | {} |",
-            100.0 * s.na,
-            s.ade_m,
-            s.fde_m,
-            100.0 * s.command_accuracy,
-            s.command_macro_f1,
+            100.0 * n.na,
+            n.ade_m,
+            n.fde_m,
+            100.0 * n.command_accuracy,
+            n.command_macro_f1,
             metres(s.lp_m),
             metres(s.lp1_m),
-            s.frames
+            n.frames
         );
     }
     out

@@ -9,7 +9,7 @@ use crate::evaluate::{EvalResult, Summary};
 fn score(condition: String, summary: &Summary) -> ConditionScore {
     ConditionScore {
         condition,
-        na: summary.na,
+        na: summary.navigation.na,
         lp_m: summary.lp_m,
     }
 }

@@ -75,9 +75,9 @@ fn oracle_offset_and_baseline() {
     };
     let result = evaluate(set.clone(), &mut oracle, &options, &mut |_, _| {}).unwrap();
     let s = result.overall().unwrap();
-    assert_eq!(s.frames, set.len());
-    assert_eq!(s.na, 1.0);
-    assert!(s.ade_m < 1e-6 && s.command_accuracy == 1.0);
+    assert_eq!(s.navigation.frames, set.len());
+    assert_eq!(s.navigation.na, 1.0);
+    assert!(s.navigation.ade_m < 1e-6 && s.navigation.command_accuracy == 1.0);
     assert!(s.lp_m.unwrap() < 1e-4 && s.lp1_m.unwrap() < 1e-5, "{s:?}");
     assert_eq!(s.bev.as_ref().unwrap().occupied_iou, Some(1.0));
     assert_eq!(result.odometry.len(), 1);
@@ -92,13 +92,13 @@ fn oracle_offset_and_baseline() {
         .unwrap()
         .overall()
         .unwrap();
-    assert_eq!(off.na, 0.0);
-    assert!((off.ade_m - 0.6).abs() < 1e-5);
+    assert_eq!(off.navigation.na, 0.0);
+    assert!((off.navigation.ade_m - 0.6).abs() < 1e-5);
 
     let cv = evaluate(set.clone(), &mut ConstantVelocity, &options, &mut |_, _| {}).unwrap();
     let cv_summary = cv.overall().unwrap();
     assert!(
-        cv_summary.ade_m > 0.0 && cv_summary.ade_m < 5.0,
+        cv_summary.navigation.ade_m > 0.0 && cv_summary.navigation.ade_m < 5.0,
         "{cv_summary:?}"
     );
     assert!(cv_summary.lp1_m.unwrap() > 0.0);
