@@ -14,6 +14,12 @@ pub struct Prepared {
     pub targets: TargetData,
 }
 
+/// Splits prepared samples into the network inputs and the targets, moving
+/// the image and point buffers rather than copying them.
+pub fn split(prepared: Vec<Prepared>) -> (Vec<NavSample>, Vec<TargetData>) {
+    prepared.into_iter().map(|p| (p.input, p.targets)).unzip()
+}
+
 #[derive(Clone, Debug)]
 pub struct TargetData {
     pub waypoints: [[f32; 2]; 10],
@@ -77,7 +83,7 @@ pub struct TargetTensors {
 }
 
 impl TargetTensors {
-    pub fn new(targets: &[&TargetData], device: &Device) -> Self {
+    pub fn new(targets: &[TargetData], device: &Device) -> Self {
         let b = targets.len();
         let waypoints: Vec<f32> = targets
             .iter()

@@ -8,7 +8,7 @@ use fusenav_model::{NavBatch, NavOutput};
 use fusenav_points::PreprocessConfig;
 use rayon::prelude::*;
 
-use crate::batch::{prepare, Prepared, TargetTensors};
+use crate::batch::{prepare, split, Prepared, TargetTensors};
 use crate::config::LossWeights;
 use crate::loss::losses;
 use crate::network::Network;
@@ -113,11 +113,10 @@ impl Predictor for NetworkPredictor {
             .par_iter()
             .map(|s| prepare(s, self.steps, &self.preprocess))
             .collect::<Result<_, _>>()?;
-        let inputs: Vec<_> = prepared.iter().map(|p| p.input.clone()).collect();
+        let (inputs, targets) = split(prepared);
         let batch = NavBatch::from_samples(&inputs, &self.device).map_err(|e| e.to_string())?;
         let output = self.network.forward(&batch);
         if let Some((weights, sum, n)) = &mut self.loss {
-            let targets: Vec<_> = prepared.iter().map(|p| &p.targets).collect();
             let total = losses(
                 &output,
                 &TargetTensors::new(&targets, &self.device),

@@ -24,7 +24,7 @@ use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
-use crate::batch::{prepare, Prepared, TargetTensors};
+use crate::batch::{prepare, split, Prepared, TargetTensors};
 use crate::config::TrainConfig;
 use crate::loss::losses;
 use crate::network::Network;
@@ -374,8 +374,8 @@ pub fn train(
                 break;
             }
             let step_started = Instant::now();
-            let inputs: Vec<_> = batch.iter().map(|p| p.input.clone()).collect();
-            let targets: Vec<_> = batch.iter().map(|p| &p.targets).collect();
+            let size = batch.len();
+            let (inputs, targets) = split(batch);
             let nav = NavBatch::from_samples(&inputs, &device)
                 .map_err(|e| TrainError::Model(e.to_string()))?;
             let output = network.forward(&nav);
@@ -400,12 +400,12 @@ pub fn train(
                 recipe.min_learning_rate,
                 recipe.warmup_steps,
             );
-            sums[0] += f64::from(value) * batch.len() as f64;
+            sums[0] += f64::from(value) * size as f64;
             for (sum, part) in sums[1..].iter_mut().zip(loss.parts) {
-                *sum += f64::from(scalar(part)) * batch.len() as f64;
+                *sum += f64::from(scalar(part)) * size as f64;
             }
             network = optimise(network, &mut optim, lr, loss.total);
-            seen += batch.len();
+            seen += size;
             step_in_epoch += 1;
             state.global_step += 1;
             steps_this_run += 1;
@@ -415,8 +415,7 @@ pub fn train(
                 steps_in_epoch: steps_per_epoch,
                 loss: value,
                 learning_rate: lr,
-                samples_per_sec: batch.len() as f64
-                    / step_started.elapsed().as_secs_f64().max(1e-9),
+                samples_per_sec: size as f64 / step_started.elapsed().as_secs_f64().max(1e-9),
             });
             if options
                 .stop_after_steps
