@@ -75,6 +75,10 @@ enum Command {
         /// Continue the run from its last checkpoint.
         #[arg(long)]
         resume: bool,
+        /// The epoch budget (overrides the config's `recipe.max_epochs`), to
+        /// train peers with the same budget.
+        #[arg(long)]
+        max_epochs: Option<usize>,
         /// cpu (burn's flex backend), or wgpu / cuda when built with that feature.
         #[arg(long, default_value = "cpu")]
         device: String,
@@ -179,12 +183,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             data,
             run,
             resume,
+            max_epochs,
             device,
         } => commands::train::run(commands::train::TrainArgs {
             config,
             data,
             run,
             resume,
+            max_epochs,
             device: commands::device(&device)?,
         }),
         Command::Eval {

@@ -43,6 +43,8 @@ pub fn summary(variant: Option<String>, repeats: usize, device: &Device) -> anyh
             &[NavSample {
                 frames: vec![frame],
                 goal: [30.0, 0.0],
+                // One scan, nothing to register: the head's cost is the same.
+                motion_prior: None,
             }],
             device,
         )?;

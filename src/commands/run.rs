@@ -6,11 +6,13 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use burn::prelude::*;
+use fusenav_core::se3::{self, Pose};
 use fusenav_data::targets::goal_at;
 use fusenav_data::FrameData;
 use fusenav_kitti::times::TimeCheck;
+use fusenav_model::batch::PriorTensors;
 use fusenav_model::{FrameInput, FrameTensors, NavBatch, NavSample, StreamState};
-use fusenav_points::PreprocessConfig;
+use fusenav_points::{register, PreprocessConfig, RegistrationTarget};
 use fusenav_runtime::{run, Decision, Policy, Preprocess, RunOptions};
 use fusenav_train::predictor::predictions;
 use fusenav_train::Network;
@@ -22,12 +24,35 @@ struct NetworkInput {
     preprocess: PreprocessConfig,
     /// Goals from the sequence's poses, where it has them.
     goals: Option<Vec<[f32; 2]>>,
+    /// The last scan seen, downsampled for registration, and its frame.
+    previous: Option<(usize, RegistrationTarget)>,
+}
+
+/// What the policy reads of a frame: the network input, the goal and the
+/// motion prior.
+type StreamInput = (FrameInput, [f32; 2], Option<[f32; 6]>);
+
+impl NetworkInput {
+    /// The frame's scan registered onto the last one seen; over a gap of
+    /// dropped or scanless frames, the mean motion of one frame.
+    fn motion_prior(&mut self, frame: &FrameData) -> Option<[f32; 6]> {
+        let config = &self.preprocess.registration;
+        let scan = frame.scan.present()?;
+        let previous = self
+            .previous
+            .replace((frame.index, RegistrationTarget::new(&scan.points, config)));
+        let (index, mut target) = previous?;
+        let gap = frame.index.checked_sub(index).filter(|&g| g > 0)?;
+        let motion = register(&mut target, &scan.points, Pose::identity(), config)?.motion;
+        let per_frame = se3::exp(&(se3::log(&motion) / gap as f64));
+        Some(se3::relative_pose_vector(&per_frame))
+    }
 }
 
 impl Preprocess for NetworkInput {
-    type Input = (FrameInput, [f32; 2]);
+    type Input = StreamInput;
 
-    fn prepare(&self, frame: &FrameData) -> Result<Self::Input, String> {
+    fn prepare(&mut self, frame: &FrameData) -> Result<Self::Input, String> {
         let projection = frame
             .projection
             .ok_or("no calibration to project the points with")?;
@@ -43,7 +68,7 @@ impl Preprocess for NetworkInput {
             .as_ref()
             .and_then(|g| g.get(frame.index).copied())
             .unwrap_or(DEFAULT_GOAL);
-        Ok((input, goal))
+        Ok((input, goal, self.motion_prior(frame)))
     }
 }
 
@@ -54,16 +79,17 @@ struct StreamingNetwork {
 }
 
 impl Policy for StreamingNetwork {
-    type Input = (FrameInput, [f32; 2]);
+    type Input = StreamInput;
 
-    fn step(&mut self, (frame, goal): Self::Input) -> Result<Decision, String> {
+    fn step(&mut self, (frame, goal, motion_prior): Self::Input) -> Result<Decision, String> {
         let output = match &self.network {
             Network::Fusion { model, .. } => {
                 let frames = FrameTensors::from_frames(&[&frame], &self.device)
                     .map_err(|e| e.to_string())?;
                 let goal = Tensor::from_data(TensorData::new(goal.to_vec(), [1, 2]), &self.device);
+                let prior = PriorTensors::new(&[motion_prior], &self.device);
                 let (output, state) =
-                    model.step(&frames, goal, self.state.take().unwrap_or_default());
+                    model.step(&frames, goal, &prior, self.state.take().unwrap_or_default());
                 self.state = Some(state);
                 output
             }
@@ -72,6 +98,7 @@ impl Policy for StreamingNetwork {
                     &[NavSample {
                         frames: vec![frame],
                         goal,
+                        motion_prior,
                     }],
                     &self.device,
                 )
@@ -117,9 +144,10 @@ pub fn run_sequence(
     let goals = sequence
         .velo_poses()
         .map(|poses| (0..poses.len()).map(|t| goal_at(&poses, t)).collect());
-    let prep = NetworkInput {
+    let mut prep = NetworkInput {
         preprocess: network.preprocess_config(),
         goals,
+        previous: None,
     };
     let mut policy = StreamingNetwork {
         network,
@@ -137,7 +165,7 @@ pub fn run_sequence(
         realtime,
         ..RunOptions::default()
     };
-    let summary = run(&sequence, &prep, &mut policy, &options, &mut |frame| {
+    let summary = run(&sequence, &mut prep, &mut policy, &options, &mut |frame| {
         for fault in &frame.faults {
             eprintln!("warning: {fault}");
         }

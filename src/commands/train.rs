@@ -10,6 +10,7 @@ pub struct TrainArgs {
     pub data: Option<PathBuf>,
     pub run: Option<PathBuf>,
     pub resume: bool,
+    pub max_epochs: Option<usize>,
     pub device: Device,
 }
 
@@ -25,6 +26,9 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     let mut config = TrainConfig::read(&args.config)?;
     if let Some(data) = args.data {
         config.dataset.root = data;
+    }
+    if let Some(max_epochs) = args.max_epochs {
+        config.recipe.max_epochs = max_epochs;
     }
     let options = TrainOptions {
         run_dir: run_dir(&args.config, args.run),

@@ -131,10 +131,61 @@ pub fn yaw(pose: &Pose) -> f64 {
     x_axis.y.atan2(x_axis.x)
 }
 
+/// A relative pose as (translation, rotation vector): the plain translation,
+/// which is what LP chains and what a user reads, not the twist of `se3::log`.
+pub fn relative_pose_vector(pose: &Pose) -> [f32; 6] {
+    let t = pose.translation.vector;
+    let r = pose.rotation.scaled_axis();
+    [t.x, t.y, t.z, r.x, r.y, r.z].map(|v| v as f32)
+}
+
+/// Inverse of [`relative_pose_vector`].
+pub fn pose_from_relative_vector(v: &[f32; 6]) -> Pose {
+    let [tx, ty, tz, rx, ry, rz] = v.map(f64::from);
+    Pose::from_parts(
+        Translation3::new(tx, ty, tz),
+        UnitQuaternion::from_scaled_axis(Vector3::new(rx, ry, rz)),
+    )
+}
+
+/// The planar positions `(x, y)` reached by repeating `step` (constant
+/// velocity), every `stride` steps, `count` of them: the waypoints of a
+/// vehicle that keeps its last motion.
+pub fn repeated_positions(step: &Pose, stride: usize, count: usize) -> Vec<[f32; 2]> {
+    let mut pose = Pose::identity();
+    let mut positions = Vec::with_capacity(count);
+    for k in 1..=stride * count {
+        pose *= step;
+        if k % stride == 0 {
+            let t = pose.translation.vector;
+            positions.push([t.x as f32, t.y as f32]);
+        }
+    }
+    positions
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn repeated_positions_of_a_straight_and_a_turning_step() {
+        let straight = pose_from_relative_vector(&[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        let positions = repeated_positions(&straight, 2, 3);
+        assert_eq!(positions, vec![[2.0, 0.0], [4.0, 0.0], [6.0, 0.0]]);
+        // A quarter turn over the 4 steps of the first position: it ends beside the start.
+        let turning = exp(&Vector6::new(
+            1.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            std::f64::consts::FRAC_PI_8,
+        ));
+        let [x, y] = repeated_positions(&turning, 4, 1)[0];
+        assert!(x > 0.0 && y > 0.0 && (f64::from(x) - f64::from(y)).abs() < 1e-5);
+    }
 
     fn assert_pose_near(a: &Pose, b: &Pose, tol: f64) {
         let d = log(&(a.inverse() * b));

@@ -1,6 +1,7 @@
 //! The targets of SPEC section 3, from the ego (Velodyne-frame) poses of a
 //! sequence: where the human driver actually went.
 
+pub use fusenav_core::se3::{pose_from_relative_vector, relative_pose_vector};
 use fusenav_core::se3::{relative, yaw};
 use fusenav_core::Pose;
 use serde::{Deserialize, Serialize};
@@ -124,23 +125,6 @@ pub fn goal_at(ego_poses: &[Pose], t: usize) -> [f32; 2] {
         .translation
         .vector;
     [p.x as f32, p.y as f32]
-}
-
-/// A relative pose as (translation, rotation vector): the plain translation,
-/// which is what LP chains and what a user reads, not the twist of `se3::log`.
-pub fn relative_pose_vector(pose: &Pose) -> [f32; 6] {
-    let t = pose.translation.vector;
-    let r = pose.rotation.scaled_axis();
-    [t.x, t.y, t.z, r.x, r.y, r.z].map(|v| v as f32)
-}
-
-/// Inverse of [`relative_pose_vector`].
-pub fn pose_from_relative_vector(v: &[f32; 6]) -> Pose {
-    let [tx, ty, tz, rx, ry, rz] = v.map(f64::from);
-    Pose::from_parts(
-        nalgebra::Translation3::new(tx, ty, tz),
-        nalgebra::UnitQuaternion::from_scaled_axis(nalgebra::Vector3::new(rx, ry, rz)),
-    )
 }
 
 #[cfg(test)]

@@ -3,7 +3,7 @@
 //! a strong reference for short horizons: a learned model that cannot beat
 //! it has not learned to navigate.
 
-use fusenav_core::Pose;
+use fusenav_core::se3::repeated_positions;
 use fusenav_data::targets::{
     pose_from_relative_vector, relative_pose_vector, COMMAND_HORIZON, STOP_DISTANCE_M,
     TURN_THRESHOLD_DEG, WAYPOINTS, WAYPOINT_STRIDE,
@@ -26,15 +26,8 @@ impl ConstantVelocity {
             last
         };
         let step = pose_from_relative_vector(&last);
-        let mut pose = Pose::identity();
-        let mut waypoints = [[0.0f32; 2]; WAYPOINTS];
-        for k in 1..=WAYPOINTS * WAYPOINT_STRIDE {
-            pose *= step;
-            if k % WAYPOINT_STRIDE == 0 {
-                let t = pose.translation.vector;
-                waypoints[k / WAYPOINT_STRIDE - 1] = [t.x as f32, t.y as f32];
-            }
-        }
+        let positions = repeated_positions(&step, WAYPOINT_STRIDE, WAYPOINTS);
+        let waypoints = std::array::from_fn(|k| positions[k]);
         let horizon = COMMAND_HORIZON as f64;
         let distance = step.translation.vector.norm() * horizon;
         let heading = fusenav_core::se3::yaw(&step).to_degrees() * horizon;

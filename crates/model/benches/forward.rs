@@ -46,6 +46,7 @@ fn bench(c: &mut Criterion) {
     let sample = |steps: usize| NavSample {
         frames: vec![frame.clone(); steps],
         goal: [30.0, 0.0],
+        motion_prior: Some([1.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
     };
     let (Ok(one), Ok(window)) = (
         NavBatch::from_samples(&[sample(1)], &device),
@@ -58,7 +59,14 @@ fn bench(c: &mut Criterion) {
             continue;
         };
         c.bench_function(&format!("step {}", variant.name()), |b| {
-            b.iter(|| model.step(&one.frames, one.goal.clone(), StreamState::default()))
+            b.iter(|| {
+                model.step(
+                    &one.frames,
+                    one.goal.clone(),
+                    &one.prior,
+                    StreamState::default(),
+                )
+            })
         });
         if variant == Variant::Full {
             c.bench_function("window T=4 full", |b| b.iter(|| model.forward(&window)));

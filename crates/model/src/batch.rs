@@ -1,5 +1,6 @@
 //! The batch of tensors the networks read: [`NavBatch`] stacks samples of
-//! `T` frames ([`NavSample`]) into [`FrameTensors`], frame-major.
+//! `T` frames ([`NavSample`]) into [`FrameTensors`], frame-major, and their
+//! motion priors into [`PriorTensors`].
 
 use burn::prelude::*;
 use fusenav_points::{
@@ -7,7 +8,10 @@ use fusenav_points::{
     LIDAR_QUALITY_FEATURES, POINT_FEATURES,
 };
 
+use fusenav_core::se3::{pose_from_relative_vector, repeated_positions};
+
 use crate::error::ModelError;
+use crate::head::{WAYPOINTS, WAYPOINT_STRIDE};
 use crate::input::{FrameInput, NavSample, IMAGE_HEIGHT, IMAGE_WIDTH};
 
 /// One set-abstraction level of every frame.
@@ -58,6 +62,47 @@ pub struct NavBatch {
     pub steps: usize,
     /// `[B, 2]` ego metres.
     pub goal: Tensor<2>,
+    pub prior: PriorTensors,
+}
+
+/// The motion prior of each sample's last frame.
+#[derive(Clone, Debug)]
+pub struct PriorTensors {
+    /// `[B, 6]` relative pose vector; zeros where there is none.
+    pub motion: Tensor<2>,
+    /// `[B, 1]` 1 where there is one.
+    pub present: Tensor<2>,
+    /// `[B, 10, 2]` ego metres: the waypoints of keeping that motion
+    /// (constant velocity); zeros where there is none.
+    pub waypoints: Tensor<3>,
+}
+
+impl PriorTensors {
+    pub fn new(priors: &[Option<[f32; 6]>], device: &Device) -> Self {
+        let b = priors.len();
+        let motion: Vec<f32> = priors.iter().flat_map(|p| p.unwrap_or([0.0; 6])).collect();
+        let present: Vec<f32> = priors
+            .iter()
+            .map(|p| if p.is_some() { 1.0 } else { 0.0 })
+            .collect();
+        let waypoints: Vec<f32> = priors
+            .iter()
+            .flat_map(|p| match p {
+                Some(motion) => repeated_positions(
+                    &pose_from_relative_vector(motion),
+                    WAYPOINT_STRIDE,
+                    WAYPOINTS,
+                ),
+                None => vec![[0.0; 2]; WAYPOINTS],
+            })
+            .flatten()
+            .collect();
+        Self {
+            motion: floats(motion, [b, 6], device),
+            present: floats(present, [b, 1], device),
+            waypoints: floats(waypoints, [b, WAYPOINTS, 2], device),
+        }
+    }
 }
 
 impl NavBatch {
@@ -73,11 +118,13 @@ impl NavBatch {
         }
         let frames: Vec<&FrameInput> = samples.iter().flat_map(|s| &s.frames).collect();
         let goal: Vec<f32> = samples.iter().flat_map(|s| s.goal).collect();
+        let priors: Vec<Option<[f32; 6]>> = samples.iter().map(|s| s.motion_prior).collect();
         Ok(Self {
             frames: FrameTensors::from_frames(&frames, device)?,
             batch: samples.len(),
             steps,
             goal: Tensor::from_data(TensorData::new(goal, [samples.len(), 2]), device),
+            prior: PriorTensors::new(&priors, device),
         })
     }
 

@@ -30,6 +30,9 @@ pub struct FusionNetConfig {
     /// Ablation (d).
     #[config(default = true)]
     pub temporal_module: bool,
+    /// Whether the head reads the LiDAR motion prior (with the LiDAR branch only).
+    #[config(default = true)]
+    pub motion_prior: bool,
 }
 
 /// The variants SPEC section 5 compares.
@@ -97,6 +100,11 @@ impl Variant {
 impl FusionNetConfig {
     pub fn variant(variant: Variant) -> Self {
         variant.apply(Self::new())
+    }
+
+    /// The prior is LiDAR odometry: a camera-only model has none.
+    pub fn uses_motion_prior(&self) -> bool {
+        self.motion_prior && self.lidar
     }
 
     /// Checks what `init` would otherwise panic on.

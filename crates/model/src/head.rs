@@ -1,7 +1,14 @@
 //! The navigation decision head: from the fused features of the current
-//! frame (the fast path), the temporal context and the goal, it predicts the
-//! waypoints, the command, the relative pose, and decodes the BEV feature
-//! map into the environment grid.
+//! frame (the fast path), the temporal context, the goal and the motion
+//! prior, it predicts the waypoints, the command, the relative pose, and
+//! decodes the BEV feature map into the environment grid.
+//!
+//! With a motion prior (LiDAR registration of the last two scans), the
+//! waypoints are its constant-velocity extrapolation plus a learned
+//! correction, and the relative pose is the prior plus a small learned
+//! correction: the network learns where the driver deviates from keeping
+//! speed and heading, not the metric motion itself, which global features
+//! of one frame cannot resolve to centimetres.
 
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::interpolate::{Interpolate2d, Interpolate2dConfig};
@@ -10,6 +17,7 @@ use burn::prelude::*;
 use burn::tensor::activation::relu;
 use fusenav_points::BEV_GRID;
 
+use crate::batch::PriorTensors;
 use crate::blocks::{ConvNorm, ConvNormConfig, Mlp, MlpConfig};
 
 pub const WAYPOINTS: usize = 10;
@@ -21,8 +29,21 @@ pub const POSE_DOF: usize = 6;
 pub const BEV_CLASSES: usize = 3;
 /// Goals are about 30 m away (SPEC 2): this scales them to about 1.
 const GOAL_SCALE_M: f64 = 30.0;
-/// Waypoints are 0.2 s apart: a step of 2 m is 36 km/h.
-const WAYPOINT_STEP_M: f64 = 2.0;
+/// Frames between waypoints (SPEC 3: t + 2k).
+pub const WAYPOINT_STRIDE: usize = 2;
+/// Waypoints are 0.2 s apart: a step of 2 m is 36 km/h. The scale of a
+/// waypoint step without a prior, of a correction to it with one.
+const WAYPOINT_STEP_M: f32 = 2.0;
+const WAYPOINT_CORRECTION_M: f32 = 0.5;
+/// The same for the relative pose (its own units: metres and radians).
+const POSE_CORRECTION: f32 = 0.1;
+/// Scales of the prior as a head input: about a frame's travel and turn.
+const PRIOR_TRANSLATION_M: f32 = 2.0;
+const PRIOR_ROTATION_RAD: f32 = 0.05;
+/// Width of [`prior_features`].
+pub const PRIOR_FEATURES: usize = 7;
+/// Width of the prior's embedding in the trunk input.
+const PRIOR_EMBEDDING: usize = 32;
 
 #[derive(Config, Debug)]
 pub struct HeadConfig {
@@ -34,6 +55,8 @@ pub struct HeadConfig {
 
 #[derive(Module, Debug)]
 pub struct DecisionHead {
+    /// None when the head takes no motion prior.
+    prior: Option<Linear>,
     trunk: Mlp,
     waypoints: Linear,
     command: Linear,
@@ -65,11 +88,20 @@ pub struct HeadOutput {
 }
 
 impl HeadConfig {
-    /// `dim`: width of the fused features; `context_dim`: of the temporal context, if any.
-    pub fn init(&self, dim: usize, context_dim: Option<usize>, device: &Device) -> DecisionHead {
-        let input = dim + context_dim.unwrap_or(0) + 2;
+    /// `dim`: width of the fused features; `context_dim`: of the temporal
+    /// context, if any; `prior`: whether it reads the motion prior.
+    pub fn init(
+        &self,
+        dim: usize,
+        context_dim: Option<usize>,
+        prior: bool,
+        device: &Device,
+    ) -> DecisionHead {
+        let prior_dim = if prior { PRIOR_EMBEDDING } else { 0 };
+        let input = dim + context_dim.unwrap_or(0) + 2 + prior_dim;
         let linear = |o: usize| LinearConfig::new(self.hidden, o).init(device);
         DecisionHead {
+            prior: prior.then(|| LinearConfig::new(PRIOR_FEATURES, PRIOR_EMBEDDING).init(device)),
             trunk: MlpConfig::new(vec![input, self.hidden, self.hidden]).init(device),
             waypoints: linear(2 * WAYPOINTS),
             command: linear(COMMANDS),
@@ -80,7 +112,46 @@ impl HeadConfig {
     }
 }
 
+/// The motion prior as the head reads it: `[B, 7]` scaled motion and presence.
+pub fn prior_features(prior: &PriorTensors) -> Tensor<2> {
+    let [b, _] = prior.motion.dims();
+    let motion = prior.motion.clone();
+    let translation = motion.clone().slice([0..b, 0..3]) / PRIOR_TRANSLATION_M;
+    let rotation = motion.slice([0..b, 3..6]) / PRIOR_ROTATION_RAD;
+    Tensor::cat(vec![translation, rotation, prior.present.clone()], 1)
+}
+
+/// Waypoints from per-step outputs `[B, 10, 2]`: with a prior, its
+/// extrapolation plus the cumulated corrections; without, the cumulated
+/// steps (per sample, by the prior's presence).
+pub fn waypoints_on_prior(steps: Tensor<3>, prior: Option<&PriorTensors>) -> Tensor<3> {
+    match prior {
+        Some(prior) => {
+            let [b, _] = prior.present.dims();
+            let present = prior.present.clone().reshape([b, 1, 1]);
+            let scale =
+                present.clone() * (WAYPOINT_CORRECTION_M - WAYPOINT_STEP_M) + WAYPOINT_STEP_M;
+            prior.waypoints.clone() + (steps * scale).cumsum(1)
+        }
+        None => (steps * WAYPOINT_STEP_M).cumsum(1),
+    }
+}
+
+/// The relative pose from the head's output `[B, 6]`: the prior plus a
+/// small correction where there is one, the output itself where not.
+pub fn pose_on_prior(output: Tensor<2>, prior: Option<&PriorTensors>) -> Tensor<2> {
+    match prior {
+        Some(prior) => {
+            let scale = prior.present.clone() * (POSE_CORRECTION - 1.0) + 1.0;
+            prior.motion.clone() + output * scale
+        }
+        None => output,
+    }
+}
+
 impl DecisionHead {
+    /// `prior` is read only by a head built to take it.
+    ///
     /// # Shapes
     /// `fused [B, D]`, `context [B, Dc]`, `goal [B, 2]`, `bev [B, D, 16, 16]` -> [`HeadOutput`]
     pub fn forward(
@@ -88,27 +159,31 @@ impl DecisionHead {
         fused: Tensor<2>,
         context: Option<Tensor<2>>,
         goal: Tensor<2>,
+        prior: &PriorTensors,
         bev: Tensor<4>,
     ) -> HeadOutput {
         let [b, _] = fused.dims();
         let mut inputs = vec![fused];
         inputs.extend(context);
         inputs.push(goal / GOAL_SCALE_M);
+        let prior = self.prior.as_ref().map(|embed| {
+            inputs.push(relu(embed.forward(prior_features(prior))));
+            prior
+        });
         let trunk = self.trunk.forward(Tensor::cat(inputs, 1)); // [B, hidden]
         let steps = self
             .waypoints
             .forward(trunk.clone())
-            .reshape([b, WAYPOINTS, 2])
-            * WAYPOINT_STEP_M;
+            .reshape([b, WAYPOINTS, 2]);
         let [_, d, _, _] = bev.dims();
         let context_map = self
             .bev_context
             .forward(trunk.clone())
             .reshape([b, d, 1, 1]);
         HeadOutput {
-            waypoints: steps.cumsum(1),
+            waypoints: waypoints_on_prior(steps, prior),
             command_logits: self.command.forward(trunk.clone()),
-            relative_pose: self.pose.forward(trunk),
+            relative_pose: pose_on_prior(self.pose.forward(trunk), prior),
             bev_logits: self.bev_decoder.forward(bev + context_map),
         }
     }

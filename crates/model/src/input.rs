@@ -1,12 +1,14 @@
 //! The model's inputs in plain Rust: one frame's data ([`FrameInput`], built
 //! from decoded KITTI data by [`FrameInput::from_sensors`]) and a training or
-//! inference sample of `T` frames with its goal ([`NavSample`]); `batch`
-//! turns samples into tensors.
+//! inference sample of `T` frames with its goal and motion prior
+//! ([`NavSample`]); `batch` turns samples into tensors.
 
-use fusenav_core::{ImageSize, Projection};
+use fusenav_core::se3::relative_pose_vector;
+use fusenav_core::{ImageSize, Pose, Projection};
 use fusenav_kitti::Scan;
 use fusenav_points::{
-    preprocess, ImageQuality, PreparedPoints, PreprocessConfig, IMAGE_QUALITY_FEATURES,
+    preprocess, register, ImageQuality, PreparedPoints, PreprocessConfig, RegistrationConfig,
+    RegistrationTarget, IMAGE_QUALITY_FEATURES,
 };
 use image::RgbImage;
 
@@ -91,10 +93,28 @@ fn normalise(image: &RgbImage) -> Vec<f32> {
     out
 }
 
-/// `T` consecutive frames (oldest first) and the goal in the ego frame of the last.
+/// `T` consecutive frames (oldest first), the goal in the ego frame of the
+/// last and the motion prior of the last.
 #[derive(Clone, Debug)]
 pub struct NavSample {
     pub frames: Vec<FrameInput>,
     /// Ego `(x, y)` metres.
     pub goal: [f32; 2],
+    /// The LiDAR odometry of the last frame ([`motion_prior`]), None where
+    /// it has none (first frame, a scan missing, no match).
+    pub motion_prior: Option<[f32; 6]>,
+}
+
+/// The motion prior of a frame: its scan registered onto the previous
+/// frame's, as a relative pose vector `dT = T_prev^-1 * T_curr`
+/// (translation, rotation vector). None when a scan is missing or the two
+/// do not match.
+pub fn motion_prior(
+    previous: Option<&Scan>,
+    current: Option<&Scan>,
+    config: &RegistrationConfig,
+) -> Option<[f32; 6]> {
+    let mut target = RegistrationTarget::new(&previous?.points, config);
+    register(&mut target, &current?.points, Pose::identity(), config)
+        .map(|r| relative_pose_vector(&r.motion))
 }

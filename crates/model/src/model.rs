@@ -5,7 +5,7 @@
 
 use burn::prelude::*;
 
-use crate::batch::{FrameTensors, NavBatch};
+use crate::batch::{FrameTensors, NavBatch, PriorTensors};
 use crate::config::FusionNetConfig;
 use crate::error::ModelError;
 use crate::fusion::{BranchDims, CrossModalFusion, FusedFrame};
@@ -47,9 +47,12 @@ impl FusionNetConfig {
             temporal: self
                 .temporal_module
                 .then(|| self.temporal.init(dim, device)),
-            head: self
-                .head
-                .init(dim, self.temporal_module.then_some(dim), device),
+            head: self.head.init(
+                dim,
+                self.temporal_module.then_some(dim),
+                self.uses_motion_prior(),
+                device,
+            ),
         })
     }
 }
@@ -89,9 +92,13 @@ impl FusionNet {
         let (b, t) = (batch.batch, batch.steps);
         let Some(temporal) = &self.temporal else {
             let fused = self.encode(&batch.step(t - 1));
-            let head = self
-                .head
-                .forward(fused.global, None, batch.goal.clone(), fused.bev);
+            let head = self.head.forward(
+                fused.global,
+                None,
+                batch.goal.clone(),
+                &batch.prior,
+                fused.bev,
+            );
             return NavOutput::new(head, fused.reliability, fused.fusion_weights);
         };
         let fused = self.encode(&batch.frames);
@@ -120,9 +127,13 @@ impl FusionNet {
             .reshape([b, t, d, h, w])
             .slice([0..b, t - 1..t, 0..d, 0..h, 0..w])
             .squeeze_dim(1);
-        let head = self
-            .head
-            .forward(last(fused.global), Some(context), batch.goal.clone(), bev);
+        let head = self.head.forward(
+            last(fused.global),
+            Some(context),
+            batch.goal.clone(),
+            &batch.prior,
+            bev,
+        );
         NavOutput::new(head, last(fused.reliability), last(fused.fusion_weights))
     }
 
@@ -130,11 +141,13 @@ impl FusionNet {
     /// On the frames of a window it gives what [`FusionNet::forward`] gives.
     ///
     /// # Shapes
-    /// `frames` of `B` samples (one each), `goal [B, 2]` -> [`NavOutput`] of `B`
+    /// `frames` of `B` samples (one each), `goal [B, 2]`, `prior` of `B` ->
+    /// [`NavOutput`] of `B`
     pub fn step(
         &self,
         frames: &FrameTensors,
         goal: Tensor<2>,
+        prior: &PriorTensors,
         state: StreamState,
     ) -> (NavOutput, StreamState) {
         let fused = self.encode(frames);
@@ -146,7 +159,9 @@ impl FusionNet {
             }
             None => (None, None),
         };
-        let head = self.head.forward(fused.global, context, goal, fused.bev);
+        let head = self
+            .head
+            .forward(fused.global, context, goal, prior, fused.bev);
         (
             NavOutput::new(head, fused.reliability, fused.fusion_weights),
             StreamState { temporal },

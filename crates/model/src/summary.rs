@@ -165,11 +165,17 @@ pub fn summarize(
             fused.global.clone(),
             context.clone(),
             batch.goal.clone(),
+            &batch.prior,
             fused.bev.clone(),
         )
     });
     let (total_ms, total_bytes, _) = measure(repeats, probe, || {
-        model.step(&frames, batch.goal.clone(), StreamState::default())
+        model.step(
+            &frames,
+            batch.goal.clone(),
+            &batch.prior,
+            StreamState::default(),
+        )
     });
     let row =
         |name: &str, parameters: usize, forward_ms: f64, peak_bytes: Option<usize>| ModuleSummary {

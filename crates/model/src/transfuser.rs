@@ -18,7 +18,10 @@ use fusenav_points::BEV_HISTOGRAM_CHANNELS;
 
 use crate::batch::NavBatch;
 use crate::blocks::{ConvNorm, ConvNormConfig, ResidualBlock, ResidualBlockConfig};
-use crate::head::{BevDecoder, BevDecoderConfig, HeadOutput, COMMANDS, POSE_DOF, WAYPOINTS};
+use crate::head::{
+    pose_on_prior, prior_features, waypoints_on_prior, BevDecoder, BevDecoderConfig, HeadOutput,
+    COMMANDS, POSE_DOF, PRIOR_FEATURES, WAYPOINTS,
+};
 use crate::input::{IMAGE_HEIGHT, IMAGE_WIDTH};
 use crate::output::{NavModel, NavOutput};
 
@@ -116,7 +119,7 @@ impl TransFuserConfig {
             image_stages: stages(16),
             bev_stages: stages(BEV_HISTOGRAM_CHANNELS),
             fusers,
-            join: LinearConfig::new(2 * last, self.hidden).init(device),
+            join: LinearConfig::new(2 * last + PRIOR_FEATURES, self.hidden).init(device),
             gru: GruConfig::new(4, self.hidden, true).init(device),
             waypoint: LinearConfig::new(self.hidden, 2).init(device),
             command: LinearConfig::new(self.hidden, COMMANDS).init(device),
@@ -161,14 +164,15 @@ impl TransFuser {
             let [b, c, _, _] = x.dims();
             adaptive_avg_pool2d(x, [1, 1]).reshape([b, c])
         };
-        let fused = relu(
-            self.join
-                .forward(Tensor::cat(vec![pool(image), pool(bev.clone())], 1)),
-        ); // [B, hidden]
+        let fused = relu(self.join.forward(Tensor::cat(
+            vec![pool(image), pool(bev.clone()), prior_features(&batch.prior)],
+            1,
+        ))); // [B, hidden]
+        let steps = self.decode_waypoints(fused.clone(), batch.goal.clone());
         let head = HeadOutput {
-            waypoints: self.decode_waypoints(fused.clone(), batch.goal.clone()),
+            waypoints: waypoints_on_prior(steps, Some(&batch.prior)),
             command_logits: self.command.forward(fused.clone()),
-            relative_pose: self.pose.forward(fused),
+            relative_pose: pose_on_prior(self.pose.forward(fused), Some(&batch.prior)),
             bev_logits: self.bev_decoder.forward(bev),
         };
         let presence = Tensor::stack::<2>(vec![frames.image_present, frames.lidar_present], 1);
@@ -177,23 +181,26 @@ impl TransFuser {
     }
 
     /// TransFuser's autoregressive decoder: the GRU state starts at the fused
-    /// features, each step reads the last waypoint and the goal and adds an offset.
+    /// features, each step reads the offsets so far and the goal and adds
+    /// one; the offsets correct the motion prior's extrapolation as in the
+    /// fusion network's head (TransFuser reads the measured speed instead).
     ///
     /// # Shapes
-    /// `fused [B, H]`, `goal [B, 2]` -> `[B, 10, 2]`
+    /// `fused [B, H]`, `goal [B, 2]` -> per-step offsets `[B, 10, 2]`
     fn decode_waypoints(&self, fused: Tensor<2>, goal: Tensor<2>) -> Tensor<3> {
         let [b, _] = fused.dims();
         let goal = goal / GOAL_SCALE_M;
         let mut state = fused;
         let mut position = Tensor::zeros([b, 2], &state.device());
-        let mut waypoints = Vec::with_capacity(WAYPOINTS);
+        let mut steps = Vec::with_capacity(WAYPOINTS);
         for _ in 0..WAYPOINTS {
             let input = Tensor::cat(vec![position.clone(), goal.clone()], 1).unsqueeze_dim(1); // [B, 1, 4]
             state = self.gru.forward(input, Some(state)).squeeze_dim(1);
-            position = position + self.waypoint.forward(state.clone());
-            waypoints.push(position.clone());
+            let step = self.waypoint.forward(state.clone());
+            position = position + step.clone();
+            steps.push(step);
         }
-        Tensor::stack(waypoints, 1)
+        Tensor::stack(steps, 1)
     }
 }
 

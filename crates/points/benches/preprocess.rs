@@ -1,12 +1,13 @@
 //! Per-frame point preprocessing on a real KITTI scan (about 120k points):
-//! the whole pipeline, and its parts.
+//! the whole pipeline, its parts, and the scan-to-scan registration.
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use fusenav_core::Pose;
 use fusenav_kitti::fixtures::kitti_fixtures;
 use fusenav_kitti::velodyne::read_scan;
 use fusenav_points::{
-    crop, farthest_point_sampling, preprocess, sampler, ImageQuality, PreprocessConfig,
-    SamplingMode,
+    crop, farthest_point_sampling, preprocess, register, sampler, ImageQuality, PreprocessConfig,
+    RegistrationConfig, RegistrationTarget, SamplingMode,
 };
 
 fn bench(c: &mut Criterion) {
@@ -56,6 +57,17 @@ fn bench(c: &mut Criterion) {
     c.bench_function("grid FPS whole scan -> 1024", |b| {
         b.iter(|| farthest_point_sampling(&xyz, 1024))
     });
+    let next = root
+        .join("raw/2011_09_26/2011_09_26_drive_unknown_sync/velodyne_points/data/0000000001.bin");
+    if let Ok(next) = read_scan(&next) {
+        let registration = RegistrationConfig::default();
+        c.bench_function("register consecutive scans (target, normals, ICP)", |b| {
+            b.iter(|| {
+                let mut target = RegistrationTarget::new(&scan.points, &registration);
+                register(&mut target, &next.points, Pose::identity(), &registration)
+            })
+        });
+    }
     let image = fusenav_kitti::image::read_image(
         &root.join("raw/2011_09_26/2011_09_26_drive_unknown_sync/image_02/data/0000000000.png"),
     );

@@ -15,6 +15,7 @@ pub mod grid;
 pub mod local_frame;
 pub mod pipeline;
 pub mod quality;
+pub mod registration;
 pub mod sampler;
 
 pub use ball_query::{ball_query, Neighbourhoods};
@@ -26,4 +27,5 @@ pub use pipeline::{
     crop, preprocess, LevelConfig, PreparedLevel, PreparedPoints, PreprocessConfig, POINT_FEATURES,
 };
 pub use quality::{ImageQuality, LidarQuality, IMAGE_QUALITY_FEATURES, LIDAR_QUALITY_FEATURES};
+pub use registration::{register, Registration, RegistrationConfig, RegistrationTarget};
 pub use sampler::{SamplerConfig, SamplingMode};

@@ -12,6 +12,7 @@ use crate::fps::farthest_point_sampling;
 use crate::grid::Xyz;
 use crate::local_frame::neighbourhood_geometry;
 use crate::quality::LidarQuality;
+use crate::registration::RegistrationConfig;
 use crate::sampler::{sample, SamplerConfig};
 
 /// Per point: x / 40, y / 40, z / 4 (metres), reflectance.
@@ -30,6 +31,8 @@ pub struct PreprocessConfig {
     pub max_range_m: f32,
     pub sampler: SamplerConfig,
     pub levels: Vec<LevelConfig>,
+    /// Of consecutive scans, for the motion prior.
+    pub registration: RegistrationConfig,
 }
 
 impl Default for PreprocessConfig {
@@ -50,6 +53,7 @@ impl Default for PreprocessConfig {
                     neighbours: 16,
                 },
             ],
+            registration: RegistrationConfig::default(),
         }
     }
 }

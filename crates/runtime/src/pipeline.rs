@@ -234,7 +234,7 @@ fn reader(sequence: &Sequence, options: &RunOptions, out: SyncSender<Option<Read
 }
 
 fn preprocessor<P: Preprocess>(
-    prep: &P,
+    prep: &mut P,
     input: Receiver<Option<ReadFrame>>,
     out: SyncSender<Prepared<P::Input>>,
 ) {
@@ -281,7 +281,7 @@ fn rows(pose: &Pose) -> [f64; 12] {
 /// of the sink does.
 pub fn run<P, Q>(
     sequence: &Sequence,
-    prep: &P,
+    prep: &mut P,
     policy: &mut Q,
     options: &RunOptions,
     sink: &mut dyn FnMut(&FrameOutput) -> std::io::Result<()>,

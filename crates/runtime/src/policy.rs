@@ -18,12 +18,14 @@ pub struct Decision {
 }
 
 /// Turns a decoded frame into what the policy reads. Runs on the
-/// preprocessing thread, so it must be shareable.
-pub trait Preprocess: Send + Sync + 'static {
+/// preprocessing thread, so it must be sendable there.
+pub trait Preprocess: Send + 'static {
     type Input: Send + 'static;
 
-    /// `frame` has at least one modality present.
-    fn prepare(&self, frame: &FrameData) -> Result<Self::Input, String>;
+    /// `frame` has at least one modality present. Called in frame order on
+    /// one thread, so it may keep state from frame to frame (the previous
+    /// scan, for the motion prior).
+    fn prepare(&mut self, frame: &FrameData) -> Result<Self::Input, String>;
 }
 
 /// A navigation policy with temporal state.

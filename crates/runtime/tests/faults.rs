@@ -15,7 +15,7 @@ struct CountPoints;
 impl Preprocess for CountPoints {
     type Input = (bool, usize);
 
-    fn prepare(&self, frame: &FrameData) -> Result<(bool, usize), String> {
+    fn prepare(&mut self, frame: &FrameData) -> Result<(bool, usize), String> {
         Ok((
             frame.image.present().is_some(),
             frame.scan.present().map_or(0, |s| s.points.len()),
@@ -86,10 +86,16 @@ fn every_frame_gets_a_line_and_faults_are_named() {
         warmup_frames: 2,
         ..RunOptions::default()
     };
-    let summary = run(&sequence, &CountPoints, &mut policy, &options, &mut |out| {
-        lines.push(serde_json::to_string(out).unwrap());
-        Ok(())
-    })
+    let summary = run(
+        &sequence,
+        &mut CountPoints,
+        &mut policy,
+        &options,
+        &mut |out| {
+            lines.push(serde_json::to_string(out).unwrap());
+            Ok(())
+        },
+    )
     .unwrap();
 
     assert_eq!(lines.len(), 20);
@@ -155,7 +161,7 @@ fn a_sequence_shorter_than_the_history_is_reported() {
     let sequence = open_odometry_sequence_with(&seq, TimeCheck::Lenient).unwrap();
     let summary = run(
         &sequence,
-        &CountPoints,
+        &mut CountPoints,
         &mut Forward { steps: 0 },
         &RunOptions::default(),
         &mut |_| Ok(()),
@@ -195,7 +201,7 @@ fn realtime_pacing_drops_frames_it_cannot_keep_up_with() {
     let mut indices = Vec::new();
     let summary = run(
         &sequence,
-        &CountPoints,
+        &mut CountPoints,
         &mut Slow(Forward { steps: 0 }),
         &options,
         &mut |out| {

@@ -1,9 +1,11 @@
 //! From a loaded sample to what the network and the losses read: every
-//! history frame preprocessed into a `FrameInput` (on a loader thread), the
-//! targets kept as plain numbers until the batch is stacked into tensors.
+//! history frame preprocessed into a `FrameInput` and the motion prior
+//! registered (on a loader thread), the targets kept as plain numbers until
+//! the batch is stacked into tensors.
 
 use burn::prelude::*;
 use fusenav_data::SampleData;
+use fusenav_model::input::motion_prior;
 use fusenav_model::{FrameInput, NavSample};
 use fusenav_points::PreprocessConfig;
 
@@ -29,7 +31,8 @@ pub struct TargetData {
     pub bev: Vec<u8>,
 }
 
-/// Preprocesses a sample's `steps` most recent frames.
+/// Preprocesses a sample's `steps` most recent frames, and registers its
+/// last scan onto the one before for the motion prior.
 pub fn prepare(
     sample: &SampleData,
     steps: usize,
@@ -54,11 +57,20 @@ pub fn prepare(
             .map_err(|e| format!("sequence {} frame {}: {e}", sample.sequence, frame.index))
         })
         .collect::<Result<Vec<_>, String>>()?;
+    let motion_prior = match &sample.history[..] {
+        [.., previous, current] => motion_prior(
+            previous.scan.present(),
+            current.scan.present(),
+            &preprocess.registration,
+        ),
+        _ => None,
+    };
     let t = &sample.targets;
     Ok(Prepared {
         input: NavSample {
             frames,
             goal: t.goal,
+            motion_prior,
         },
         targets: TargetData {
             waypoints: t.waypoints,

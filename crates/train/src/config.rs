@@ -40,10 +40,17 @@ pub struct ModelChoice {
     /// no-temporal, camera-only, lidar-only.
     #[serde(default = "default_variant")]
     pub variant: String,
+    /// For `fusion`: whether the head reads the LiDAR motion prior.
+    #[serde(default = "default_motion_prior")]
+    pub motion_prior: bool,
 }
 
 fn default_variant() -> String {
     "full".into()
+}
+
+fn default_motion_prior() -> bool {
+    true
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -60,7 +60,10 @@ impl Network {
                         names.join(", ")
                     ))
                 })?;
-                let config = FusionNetConfig::variant(variant);
+                let config = FusionNetConfig {
+                    motion_prior: choice.motion_prior,
+                    ..FusionNetConfig::variant(variant)
+                };
                 let model = config
                     .init(device)
                     .map_err(|e| TrainError::Model(e.to_string()))?;

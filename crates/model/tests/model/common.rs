@@ -100,6 +100,7 @@ pub fn sample(config: &FusionNetConfig, steps: usize) -> NavSample {
     NavSample {
         frames: (0..steps).map(|t| frame(config, t, true, true)).collect(),
         goal: [30.0, 2.0],
+        motion_prior: Some([1.0, 0.05, 0.0, 0.0, 0.0, 0.01]),
     }
 }
 

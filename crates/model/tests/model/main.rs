@@ -4,6 +4,7 @@ mod checkpoint;
 mod common;
 mod gradients;
 mod missing;
+mod prior;
 mod sampling;
 mod shapes;
 mod streaming;

@@ -22,7 +22,7 @@ fn streaming_equals_batched_on_the_same_frames() {
     for t in 0..steps {
         let frames: Vec<_> = samples.iter().map(|s| &s.frames[t]).collect();
         let frames = FrameTensors::from_frames(&frames, &device).unwrap();
-        let (out, next) = model.step(&frames, batch.goal.clone(), state);
+        let (out, next) = model.step(&frames, batch.goal.clone(), &batch.prior, state);
         state = next;
         streamed = Some(out);
     }

@@ -34,6 +34,7 @@ pub fn tiny_config(root: &Path) -> TrainConfig {
         model: ModelChoice {
             kind: ModelKind::Fusion,
             variant: "full".into(),
+            motion_prior: true,
         },
         dataset: DatasetConfig {
             root: root.to_path_buf(),
