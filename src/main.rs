@@ -83,6 +83,9 @@ enum Command {
         #[arg(long, default_value = "cpu")]
         device: String,
     },
+    /// Draw `curves.png` of a run or model folder from its `metrics.jsonl`
+    /// (training writes it each epoch).
+    Curves { dir: PathBuf },
     /// Evaluate models (checkpoint folders, or `cv`) as the paper does.
     Eval {
         /// A checkpoint folder (e.g. models/full) or `cv`; repeat for several.
@@ -173,6 +176,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             &commands::device("cpu")?,
         ),
         Command::Inspect { path, scans } => commands::inspect::run(&path, scans),
+        Command::Curves { dir } => {
+            let history = fusenav_train::trainer::read_metrics(&dir)?;
+            fusenav_train::trainer::write_curves(&dir, &history)?;
+            println!("wrote {}", dir.join("curves.png").display());
+            Ok(())
+        }
         Command::Synth {
             config,
             out,

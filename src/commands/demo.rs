@@ -40,10 +40,15 @@ fn test_sequences_config(quick: bool) -> anyhow::Result<fusenav_synth::SynthConf
     Ok(config)
 }
 
-/// The peers of Table I that are not shipped trained yet.
-const UNTRAINED_PEERS: [&str; 3] = ["TransFuser-style peer", "camera-only", "LiDAR-only"];
+/// The peers of Table I: their label and their checkpoint folder beside the
+/// shipped model's (trained with the same budget, see the README).
+const PEERS: [(&str, &str); 3] = [
+    ("TransFuser-style peer", "transfuser"),
+    ("camera-only", "camera-only"),
+    ("LiDAR-only", "lidar-only"),
+];
 
-fn table_one(results: &[ModelResults]) -> String {
+fn table_one(results: &[ModelResults], untrained: &[&str]) -> String {
     let mut md = String::from("| method (measured here) | NA (%) | ADE (m) | LP (m) | LP@1 (m) | scenario RI |\n|---|---|---|---|---|---|\n");
     for r in results {
         if let Some(s) = r.clean.overall() {
@@ -61,10 +66,26 @@ fn table_one(results: &[ModelResults]) -> String {
             );
         }
     }
-    for peer in UNTRAINED_PEERS {
+    for peer in untrained {
         let _ = writeln!(md, "| {peer} | not trained yet | | | | |");
     }
     md
+}
+
+/// Table I's navigation accuracy as bars, one per evaluated model, to `path`.
+fn write_table_one_chart(results: &[ModelResults], path: &Path) -> anyhow::Result<()> {
+    let bars: Vec<(String, f64)> = results
+        .iter()
+        .filter_map(|r| {
+            let s = r.clean.overall()?;
+            Some((r.model.clone(), 100.0 * s.navigation.na))
+        })
+        .collect();
+    let chart =
+        fusenav_eval::charts::bar_chart("Table I: NA on the test part (measured)", "NA (%)", &bars)
+            .map_err(anyhow::Error::msg)?;
+    fusenav_kitti::image::write_png(path, &chart)?;
+    Ok(())
 }
 
 /// Draws the test frame with the largest turn, the model's prediction beside the truth.
@@ -105,6 +126,18 @@ pub fn run(args: DemoArgs, device: &Device) -> anyhow::Result<()> {
             args.model.display()
         )
     })?;
+    let folder = args.model.parent().unwrap_or(Path::new("."));
+    let mut models = vec![model];
+    let mut untrained = Vec::new();
+    for (label, name) in PEERS {
+        let dir = folder.join(name);
+        if dir.is_dir() {
+            models.push(Model::load(&dir.to_string_lossy(), device)?);
+        } else {
+            untrained.push(label);
+        }
+    }
+    models.push(Model::ConstantVelocity);
     let config = test_sequences_config(args.quick)?;
     println!(
         "fusenav demo{}: generating (or reusing) {} test frames under {}",
@@ -137,12 +170,12 @@ pub fn run(args: DemoArgs, device: &Device) -> anyhow::Result<()> {
             vec![3],
         )
     };
+    let labels: Vec<String> = models.iter().map(Model::label).collect();
     println!(
-        "evaluating {} and the constant-velocity baseline on {} test samples",
-        model.label(),
+        "evaluating {} on {} test samples",
+        labels.join(", "),
         max_samples.unwrap_or(set.len()).min(set.len())
     );
-    let models = [model, Model::ConstantVelocity];
     let results = evaluate_models(
         &models,
         &set,
@@ -159,14 +192,14 @@ pub fn run(args: DemoArgs, device: &Device) -> anyhow::Result<()> {
         results[0].clean.frames.len(),
         args.data.display()
     );
-    let _ = writeln!(md, "## Table I (measured)\n\n{}\n## Table I (the paper, quoted)\n\n{PAPER_TABLE_I}\nThe paper's MMFusion cannot be identified; FPS is measured by the runtime (`fusenav run`), see the README.\n", table_one(&results));
+    let _ = writeln!(md, "## Table I (measured)\n\n{}\n## Table I (the paper, quoted)\n\n{PAPER_TABLE_I}\nThe paper's MMFusion cannot be identified; FPS is measured by the runtime (`fusenav run`), see the README.\n", table_one(&results, &untrained));
     md.push_str(&report(&results));
     let _ = writeln!(
         md,
-        "\n![camera](example_camera.png)\n\n![bird's-eye view](example_bev.png)\n"
+        "\n![Table I](table1_na.png)\n\n![camera](example_camera.png)\n\n![bird's-eye view](example_bev.png)\n"
     );
     let _ = writeln!(md, "Finished in {:.0} s.", started.elapsed().as_secs_f64());
-    println!("\n{}", table_one(&results));
+    println!("\n{}", table_one(&results, &untrained));
     println!("quoted from the paper:\n{PAPER_TABLE_I}");
 
     let write = |name: &str, bytes: &[u8]| super::write_file(&args.out, name, bytes);
@@ -174,6 +207,7 @@ pub fn run(args: DemoArgs, device: &Device) -> anyhow::Result<()> {
     write("results.json", &serde_json::to_vec_pretty(&results)?)?;
     write_trajectories(&results, &set, &args.out)?;
     example_pictures(&results[0], &set, &args.out)?;
+    write_table_one_chart(&results, &args.out.join("table1_na.png"))?;
     println!(
         "report: {} ({:.0} s)",
         args.out.join("report.md").display(),

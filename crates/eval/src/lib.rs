@@ -5,6 +5,7 @@
 
 pub mod baseline;
 mod bev_colours;
+pub mod charts;
 pub mod conditions;
 pub mod draw;
 pub mod evaluate;

@@ -5,7 +5,7 @@
 //! the same optimiser state, schedule position and data order; early
 //! stopping; a stop with a clear message on a non-finite loss.
 //!
-//! Run folder: `config.toml`, `metrics.jsonl` (one line an epoch),
+//! Run folder: `config.toml`, `metrics.jsonl` (one line an epoch), `curves.png`,
 //! `checkpoints/last/` (network, optimiser, state) and `checkpoints/best/`.
 
 use std::path::{Path, PathBuf};
@@ -17,6 +17,7 @@ use burn::prelude::*;
 use fusenav_data::augment::augment;
 use fusenav_data::loader::Loader;
 use fusenav_data::SampleSet;
+use fusenav_eval::charts::{line_chart, Panel, Series};
 use fusenav_eval::{evaluate, EvalOptions};
 use fusenav_kitti::dataset::Part;
 use fusenav_model::NavBatch;
@@ -484,6 +485,7 @@ pub fn train(
         }
         save_checkpoint(&last_dir, &network, &optim, &state)?;
         write_metrics(&options.run_dir, &state.history)?;
+        write_curves(&options.run_dir, &state.history)?;
         if state.epochs_since_best >= recipe.patience {
             stop = StopReason::EarlyStopping;
             break;
@@ -512,6 +514,55 @@ fn write_metrics(run_dir: &Path, history: &[EpochLog]) -> Result<(), TrainError>
         text.push('\n');
     }
     fusenav_core::atomic::write(&path, text.as_bytes()).map_err(io(&path))
+}
+
+/// `curves.png`: the losses and the validation metrics by epoch.
+pub fn write_curves(run_dir: &Path, history: &[EpochLog]) -> Result<(), TrainError> {
+    let path = run_dir.join("curves.png");
+    let series = |name: &str, value: &dyn Fn(&EpochLog) -> f64| Series {
+        name: name.into(),
+        points: history.iter().map(|e| (e.epoch as f64, value(e))).collect(),
+    };
+    let panel = |title: &str, y_label: &str, series: Vec<Series>| Panel {
+        title: title.into(),
+        x_label: "epoch".into(),
+        y_label: y_label.into(),
+        series,
+    };
+    let chart = line_chart(&[
+        panel(
+            "loss",
+            "weighted total",
+            vec![
+                series("train", &|e| e.train_loss),
+                series("validation", &|e| e.val_loss),
+            ],
+        ),
+        panel(
+            "validation waypoints",
+            "metres",
+            vec![
+                series("ADE", &|e| e.val_ade_m),
+                series("FDE", &|e| e.val_fde_m),
+            ],
+        ),
+        panel(
+            "validation accuracy",
+            "%",
+            vec![
+                series("NA", &|e| 100.0 * e.val_na),
+                series("command", &|e| 100.0 * e.val_command_accuracy),
+            ],
+        ),
+    ])
+    .map_err(|what| TrainError::Checkpoint {
+        path: path.clone(),
+        what,
+    })?;
+    fusenav_kitti::image::write_png(&path, &chart).map_err(|e| TrainError::Checkpoint {
+        path: path.clone(),
+        what: e.to_string(),
+    })
 }
 
 /// The epochs logged in a run folder.

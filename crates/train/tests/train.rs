@@ -36,6 +36,8 @@ fn resumed_run_matches_an_uninterrupted_one() {
     let whole = dir.path().join("whole");
     let report = train(&config, &options(&whole, false, None), &mut |_| {}).unwrap();
     assert_eq!(report.history.len(), 2);
+    let curves = image::open(whole.join("curves.png")).expect("a curves chart");
+    assert!(curves.width() > 1000 && curves.height() > 300);
     let steps_per_epoch = report.history[0].steps;
     assert_eq!(steps_per_epoch, 4, "8 samples in batches of 2");
 
