@@ -190,9 +190,24 @@ pub fn run_sequence(
         &out.join("summary.json"),
         &serde_json::to_vec_pretty(&json)?,
     )?;
+    let fps = summary.fps.map_or_else(
+        || {
+            format!(
+                "FPS not measured (the first {} decisions are warm-up)",
+                options.warmup_frames
+            )
+        },
+        |fps| format!("{fps:.1} FPS (median)"),
+    );
     println!(
-        "{} frames: {} ok, {} degraded, {} skipped, {} dropped, {} faults; {:.1} FPS (median), {:.1} s",
-        summary.frames, summary.ok, summary.degraded, summary.skipped, summary.dropped, summary.faults, summary.fps, summary.wall_secs
+        "{} frames: {} ok, {} degraded, {} skipped, {} dropped, {} faults; {fps}, {:.1} s",
+        summary.frames,
+        summary.ok,
+        summary.degraded,
+        summary.skipped,
+        summary.dropped,
+        summary.faults,
+        summary.wall_secs
     );
     for (stage, p) in [
         ("read", &summary.read),

@@ -90,8 +90,9 @@ pub struct RunSummary {
     /// sequence, or all of a sequence shorter than one window).
     pub partial_history_frames: usize,
     pub wall_secs: f64,
-    /// 1000 / median interval between decisions, after the warm-up.
-    pub fps: f64,
+    /// 1000 / median interval between decisions, after the warm-up; None
+    /// when no two decisions came after it (a sequence too short to measure).
+    pub fps: Option<f64>,
     pub read: Percentiles,
     pub preprocess: Percentiles,
     pub model: Percentiles,
@@ -476,7 +477,7 @@ impl Driver {
         let median = percentiles(&intervals).p50_ms;
         let s = &mut self.summary;
         s.wall_secs = started.elapsed().as_secs_f64();
-        s.fps = if median > 0.0 { 1e3 / median } else { 0.0 };
+        s.fps = (median > 0.0).then(|| 1e3 / median);
         let [read, preprocess, model, total] = self.stage_times.map(|t| percentiles(&t));
         (s.read, s.preprocess, s.model, s.total) = (read, preprocess, model, total);
         self.summary

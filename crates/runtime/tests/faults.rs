@@ -142,7 +142,7 @@ fn every_frame_gets_a_line_and_faults_are_named() {
         last.translation
     );
     assert_eq!(summary.trajectory.len(), 20);
-    assert!(summary.fps > 0.0 && summary.model.samples > 0);
+    assert!(summary.fps.is_some_and(|f| f > 0.0) && summary.model.samples > 0);
 }
 
 #[test]
