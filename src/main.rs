@@ -86,9 +86,9 @@ enum Command {
     /// Draw `curves.png` of a run or model folder from its `metrics.jsonl`
     /// (training writes it each epoch).
     Curves { dir: PathBuf },
-    /// Evaluate models (checkpoint folders, or `cv`) as the paper does.
+    /// Evaluate models (checkpoint folders, or the baselines `cv` and `arc`) as the paper does.
     Eval {
-        /// A checkpoint folder (e.g. models/full) or `cv`; repeat for several.
+        /// A checkpoint folder (e.g. models/full), `cv` or `arc`; repeat for several.
         #[arg(long = "model", required = true)]
         models: Vec<String>,
         /// Dataset root: a KITTI odometry folder (generated or real).
@@ -131,6 +131,10 @@ enum Command {
         /// Pace frames at their timestamps and drop those that come while busy.
         #[arg(long)]
         realtime: bool,
+        /// Also write a PNG a frame here: the camera image with the points
+        /// and paths, the predicted BEV grid, reliability and fusion weights.
+        #[arg(long)]
+        video: Option<PathBuf>,
     },
     /// Convert a raw drive (DATE/DATE_drive_XXXX_sync) to the odometry layout.
     Convert {
@@ -156,6 +160,10 @@ enum ModelCommand {
         /// Timed forward passes per module.
         #[arg(long, default_value_t = 15)]
         repeats: usize,
+        /// Also write the tables (memory.md), their figures (memory.json) and
+        /// the full model's peak memory by module (memory.png, paper Fig. 4) here.
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
 }
 
@@ -229,16 +237,29 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             commands::eval::run(args, &commands::device("cpu")?)
         }
         Command::Model {
-            command: ModelCommand::Summary { variant, repeats },
-        } => commands::model::summary(variant, repeats, &commands::device("cpu")?),
+            command:
+                ModelCommand::Summary {
+                    variant,
+                    repeats,
+                    out,
+                },
+        } => commands::model::summary(variant, repeats, out.as_deref(), &commands::device("cpu")?),
         Command::Run {
             path,
             model,
             out,
             realtime,
+            video,
         } => {
             let out = out.unwrap_or_else(|| commands::run::default_out(&path));
-            commands::run::run_sequence(&path, &model, &out, realtime, &commands::device("cpu")?)
+            commands::run::run_sequence(
+                &path,
+                &model,
+                &out,
+                realtime,
+                video.as_deref(),
+                &commands::device("cpu")?,
+            )
         }
         Command::Convert {
             drive,

@@ -101,3 +101,32 @@ fn convert_then_inspect() {
         "{stdout}"
     );
 }
+
+#[test]
+fn run_with_video_writes_a_picture_of_every_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let drive = small_raw_copy(dir.path());
+    let (out_dir, video) = (dir.path().join("out"), dir.path().join("video"));
+    let out = fusenav(&[
+        "run".as_ref(),
+        drive.as_os_str(),
+        "--model".as_ref(),
+        "models/full".as_ref(),
+        "--out".as_ref(),
+        out_dir.as_os_str(),
+        "--video".as_ref(),
+        video.as_os_str(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let lines = fs::read_to_string(out_dir.join("frames.jsonl")).unwrap();
+    assert_eq!(lines.lines().count(), 2);
+    for i in 0..2 {
+        let picture = image::open(video.join(format!("{i:06}.png")))
+            .unwrap()
+            .to_rgb8();
+        // The camera image above the bird's-eye view (384 px) and the chart.
+        assert_eq!(picture.dimensions(), (1242, 375 + 384));
+        let camera_pixel = picture.get_pixel(600, 200).0;
+        assert_ne!(camera_pixel, [20, 20, 24], "the camera image is drawn");
+    }
+}

@@ -1,6 +1,7 @@
 //! The main job: on a fresh clone, generate the test sequences of the
 //! default dataset (cached), load the shipped model, evaluate it beside the
-//! constant-velocity baseline, print Table I-style results and write a
+//! Table I peers and the baselines (constant velocity, goal arc), and the
+//! ablations (without `--quick`), print Table I-style results and write a
 //! report folder.
 
 use std::fmt::Write as _;
@@ -9,6 +10,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use burn::prelude::Device;
 use fusenav_data::corrupt::Corruption;
+use fusenav_eval::baseline::Baseline;
 use fusenav_eval::draw::{bird_view, camera_view};
 use fusenav_eval::report::PAPER_TABLE_I;
 use fusenav_kitti::dataset::{Part, Split};
@@ -48,6 +50,82 @@ const PEERS: [(&str, &str); 3] = [
     ("LiDAR-only", "lidar-only"),
 ];
 
+/// The ablations of SPEC section 5 (paper Fig. 2): each switch off in turn,
+/// trained with the shipped model's budget, in folders beside it.
+const ABLATIONS: [(&str, &str); 4] = [
+    ("(a) no Transformer", "no-transformer"),
+    ("(b) plain PointNet++", "plain-pointnet"),
+    ("(c) fixed fusion", "fixed-fusion"),
+    ("(d) no temporal module", "no-temporal"),
+];
+
+/// Models found beside the shipped model, with their labels, and the labels
+/// of those not found.
+struct Found<'a> {
+    models: Vec<(&'a str, Model)>,
+    missing: Vec<&'a str>,
+}
+
+/// Loads the models of `folders` found beside the shipped model.
+fn load_beside<'a>(
+    folder: &Path,
+    folders: &[(&'a str, &str)],
+    device: &Device,
+) -> anyhow::Result<Found<'a>> {
+    let mut found = Vec::new();
+    let mut missing = Vec::new();
+    for &(label, name) in folders {
+        let dir = folder.join(name);
+        if dir.is_dir() {
+            found.push((label, Model::load(&dir.to_string_lossy(), device)?));
+        } else {
+            missing.push(label);
+        }
+    }
+    Ok(Found {
+        models: found,
+        missing,
+    })
+}
+
+/// The ablation table: NA of each variant and its change from the full model.
+fn ablation_table(
+    full: &ModelResults,
+    ablations: &[(&str, ModelResults)],
+    missing: &[&str],
+) -> String {
+    let mut md = String::from(
+        "| variant | NA (%) | change in NA (points) | ADE (m) | LP@1 (m) |\n|---|---|---|---|---|\n",
+    );
+    let Some(reference) = full.clean.overall() else {
+        return md;
+    };
+    let lp = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.3}"));
+    let _ = writeln!(
+        md,
+        "| full model | {:.1} | | {:.2} | {} |",
+        100.0 * reference.navigation.na,
+        reference.navigation.ade_m,
+        lp(reference.lp1_m)
+    );
+    for (label, results) in ablations {
+        if let Some(s) = results.clean.overall() {
+            let _ = writeln!(
+                md,
+                "| {label} | {:.1} | {:+.1} | {:.2} | {} |",
+                100.0 * s.navigation.na,
+                100.0 * (s.navigation.na - reference.navigation.na),
+                s.navigation.ade_m,
+                lp(s.lp1_m)
+            );
+        }
+    }
+    for label in missing {
+        let _ = writeln!(md, "| {label} | not trained yet | | | |");
+    }
+    md
+}
+
 fn table_one(results: &[ModelResults], untrained: &[&str]) -> String {
     let mut md = String::from("| method (measured here) | NA (%) | ADE (m) | LP (m) | LP@1 (m) | scenario RI |\n|---|---|---|---|---|---|\n");
     for r in results {
@@ -72,18 +150,21 @@ fn table_one(results: &[ModelResults], untrained: &[&str]) -> String {
     md
 }
 
-/// Table I's navigation accuracy as bars, one per evaluated model, to `path`.
-fn write_table_one_chart(results: &[ModelResults], path: &Path) -> anyhow::Result<()> {
+/// Navigation accuracy as bars, one per labelled result, to `path`.
+fn write_na_chart(
+    title: &str,
+    results: &[(String, &ModelResults)],
+    path: &Path,
+) -> anyhow::Result<()> {
     let bars: Vec<(String, f64)> = results
         .iter()
-        .filter_map(|r| {
+        .filter_map(|(label, r)| {
             let s = r.clean.overall()?;
-            Some((r.model.clone(), 100.0 * s.navigation.na))
+            Some((label.clone(), 100.0 * s.navigation.na))
         })
         .collect();
     let chart =
-        fusenav_eval::charts::bar_chart("Table I: NA on the test part (measured)", "NA (%)", &bars)
-            .map_err(anyhow::Error::msg)?;
+        fusenav_eval::charts::bar_chart(title, "NA (%)", &bars).map_err(anyhow::Error::msg)?;
     fusenav_kitti::image::write_png(path, &chart)?;
     Ok(())
 }
@@ -127,17 +208,22 @@ pub fn run(args: DemoArgs, device: &Device) -> anyhow::Result<()> {
         )
     })?;
     let folder = args.model.parent().unwrap_or(Path::new("."));
-    let mut models = vec![model];
-    let mut untrained = Vec::new();
-    for (label, name) in PEERS {
-        let dir = folder.join(name);
-        if dir.is_dir() {
-            models.push(Model::load(&dir.to_string_lossy(), device)?);
-        } else {
-            untrained.push(label);
+    let peers = load_beside(folder, &PEERS, device)?;
+    let untrained = peers.missing;
+    let Found {
+        models: ablations,
+        missing: ablations_missing,
+    } = if args.quick {
+        Found {
+            models: Vec::new(),
+            missing: Vec::new(),
         }
-    }
-    models.push(Model::ConstantVelocity);
+    } else {
+        load_beside(folder, &ABLATIONS, device)?
+    };
+    let mut models = vec![model];
+    models.extend(peers.models.into_iter().map(|(_, m)| m));
+    models.extend(Baseline::ALL.map(Model::Baseline));
     let config = test_sequences_config(args.quick)?;
     println!(
         "fusenav demo{}: generating (or reusing) {} test frames under {}",
@@ -185,6 +271,17 @@ pub fn run(args: DemoArgs, device: &Device) -> anyhow::Result<()> {
         device,
     )?;
 
+    let (ablation_labels, ablation_models): (Vec<&str>, Vec<Model>) = ablations.into_iter().unzip();
+    if !ablation_models.is_empty() {
+        println!(
+            "ablation: {} variants, clean test part",
+            ablation_models.len()
+        );
+    }
+    let ablation_results = evaluate_models(&ablation_models, &set, &[], &[], max_samples, device)?;
+    let ablations: Vec<(&str, ModelResults)> =
+        ablation_labels.into_iter().zip(ablation_results).collect();
+
     let mut md = String::from("# fusenav demo\n\n");
     let _ = writeln!(
         md,
@@ -193,6 +290,14 @@ pub fn run(args: DemoArgs, device: &Device) -> anyhow::Result<()> {
         args.data.display()
     );
     let _ = writeln!(md, "## Table I (measured)\n\n{}\n## Table I (the paper, quoted)\n\n{PAPER_TABLE_I}\nThe paper's MMFusion cannot be identified; FPS is measured by the runtime (`fusenav run`), see the README.\n", table_one(&results, &untrained));
+    let ablation =
+        (!args.quick).then(|| ablation_table(&results[0], &ablations, &ablations_missing));
+    if let Some(table) = &ablation {
+        let _ = writeln!(
+            md,
+            "## Ablation (paper Fig. 2, measured)\n\n{table}\n![ablation](ablation_na.png)\n"
+        );
+    }
     md.push_str(&report(&results));
     let _ = writeln!(
         md,
@@ -201,13 +306,36 @@ pub fn run(args: DemoArgs, device: &Device) -> anyhow::Result<()> {
     let _ = writeln!(md, "Finished in {:.0} s.", started.elapsed().as_secs_f64());
     println!("\n{}", table_one(&results, &untrained));
     println!("quoted from the paper:\n{PAPER_TABLE_I}");
+    if let Some(table) = &ablation {
+        println!("ablation (clean test part):\n{table}");
+    }
 
     let write = |name: &str, bytes: &[u8]| super::write_file(&args.out, name, bytes);
     write("report.md", md.as_bytes())?;
     write("results.json", &serde_json::to_vec_pretty(&results)?)?;
     write_trajectories(&results, &set, &args.out)?;
     example_pictures(&results[0], &set, &args.out)?;
-    write_table_one_chart(&results, &args.out.join("table1_na.png"))?;
+    let labelled: Vec<(String, &ModelResults)> =
+        results.iter().map(|r| (r.model.clone(), r)).collect();
+    write_na_chart(
+        "Table I: NA on the test part (measured)",
+        &labelled,
+        &args.out.join("table1_na.png"),
+    )?;
+    if ablation.is_some() {
+        let ablation_results: Vec<&ModelResults> = ablations.iter().map(|(_, r)| r).collect();
+        write(
+            "ablation.json",
+            &serde_json::to_vec_pretty(&ablation_results)?,
+        )?;
+        let mut labelled = vec![("full".to_string(), &results[0])];
+        labelled.extend(ablations.iter().map(|(label, r)| (label.to_string(), r)));
+        write_na_chart(
+            "Ablation: NA on the test part (measured)",
+            &labelled,
+            &args.out.join("ablation_na.png"),
+        )?;
+    }
     println!(
         "report: {} ({:.0} s)",
         args.out.join("report.md").display(),

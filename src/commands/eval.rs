@@ -1,5 +1,5 @@
-//! `fusenav eval`: models (checkpoint folders, or `cv` for the
-//! constant-velocity baseline) on one part of a dataset, clean and under
+//! `fusenav eval`: models (checkpoint folders, or `cv` / `arc` for the
+//! constant-velocity and goal-arc baselines) on one part of a dataset, clean and under
 //! corruptions, as Markdown tables, JSON, KITTI pose files and pictures.
 
 use std::fmt::Write as _;
@@ -11,7 +11,7 @@ use burn::prelude::Device;
 use fusenav_core::se3::cam0_pose_from_velo_pose;
 use fusenav_data::corrupt::Corruption;
 use fusenav_data::SampleSet;
-use fusenav_eval::baseline::ConstantVelocity;
+use fusenav_eval::baseline::Baseline;
 use fusenav_eval::conditions::{PaperScenario, Scenario};
 use fusenav_eval::report::summary_table;
 use fusenav_eval::robustness::{corruption_robustness, scenario_robustness};
@@ -35,14 +35,14 @@ pub struct EvalArgs {
 
 /// A model named on the command line, loaded before any long work starts.
 pub enum Model {
-    ConstantVelocity,
+    Baseline(Baseline),
     Network(Box<Network>),
 }
 
 impl Model {
     pub fn load(name: &str, device: &Device) -> anyhow::Result<Self> {
-        if name == "cv" {
-            return Ok(Model::ConstantVelocity);
+        if let Some(baseline) = Baseline::from_key(name) {
+            return Ok(Model::Baseline(baseline));
         }
         let dir = PathBuf::from(name);
         let network = Network::load(&dir, device)
@@ -52,14 +52,14 @@ impl Model {
 
     pub fn label(&self) -> String {
         match self {
-            Model::ConstantVelocity => "constant velocity".into(),
+            Model::Baseline(baseline) => baseline.name(),
             Model::Network(network) => network.name(),
         }
     }
 
     fn predictor(&self, device: &Device) -> Box<dyn Predictor> {
         match self {
-            Model::ConstantVelocity => Box::new(ConstantVelocity),
+            Model::Baseline(baseline) => Box::new(*baseline),
             Model::Network(network) => Box::new(NetworkPredictor::new(network, device, 8)),
         }
     }

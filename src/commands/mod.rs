@@ -6,6 +6,7 @@ pub mod model;
 pub mod run;
 pub mod synth;
 pub mod train;
+pub mod video;
 
 /// The compute device named on the command line: `cpu` (burn's flex
 /// backend), and in builds with the feature, `wgpu[:N]` (discrete GPU N,

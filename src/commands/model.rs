@@ -1,15 +1,24 @@
 //! `fusenav model summary`: parameters, batch-1 forward time and peak bytes
-//! allocated per module, for every variant, on a real KITTI frame.
+//! allocated per module, for every variant, on a real KITTI frame; with
+//! `--out`, also as a report (the paper's memory study, Fig. 4).
+
+use std::fmt::Write as _;
+use std::path::Path;
 
 use anyhow::Context;
 use burn::prelude::Device;
 use fusenav_kitti::calib::{read_raw_calib, LEFT_COLOUR_CAMERA};
 use fusenav_kitti::image::read_image;
 use fusenav_kitti::velodyne::read_scan;
-use fusenav_model::summary::summarize;
+use fusenav_model::summary::{summarize, ModelSummary};
 use fusenav_model::{FrameInput, FusionNetConfig, NavBatch, NavSample, Variant};
 
-pub fn summary(variant: Option<String>, repeats: usize, device: &Device) -> anyhow::Result<()> {
+pub fn summary(
+    variant: Option<String>,
+    repeats: usize,
+    out: Option<&Path>,
+    device: &Device,
+) -> anyhow::Result<()> {
     let root = fusenav_kitti::fixtures::kitti_fixtures()
         .map_err(anyhow::Error::msg)?
         .join("raw/2011_09_26");
@@ -26,6 +35,7 @@ pub fn summary(variant: Option<String>, repeats: usize, device: &Device) -> anyh
             "unknown variant `{name}`"
         );
     }
+    let mut summaries = Vec::new();
     for v in Variant::ALL
         .into_iter()
         .filter(|v| variant.as_deref().is_none_or(|n| n == v.name()))
@@ -52,11 +62,53 @@ pub fn summary(variant: Option<String>, repeats: usize, device: &Device) -> anyh
             .init(device)
             .with_context(|| format!("building {}", v.name()))?;
         let table = summarize(&model, &batch, Some(&crate::ALLOCATOR), repeats);
-        println!(
+        let section = format!(
             "## {} (frame input {prepare_ms:.1} ms)\n\n{}",
             v.name(),
             table.to_markdown()
         );
+        println!("{section}");
+        summaries.push((v, section, table));
     }
+    if let Some(out) = out {
+        write_report(&summaries, out)?;
+    }
+    Ok(())
+}
+
+/// `memory.md`, `memory.json` and `memory.png` (the peak bytes of the full
+/// model's modules, or of the one variant summarised) in `out`.
+fn write_report(summaries: &[(Variant, String, ModelSummary)], out: &Path) -> anyhow::Result<()> {
+    let mut md = String::from(
+        "# Memory and time by module (batch 1, one streaming step, real KITTI frame)\n\n",
+    );
+    for (_, section, _) in summaries {
+        let _ = writeln!(md, "{section}");
+    }
+    md.push_str("![peak memory by module](memory.png)\n");
+    super::write_file(out, "memory.md", md.as_bytes())?;
+    let json: Vec<serde_json::Value> = summaries
+        .iter()
+        .map(|(v, _, table)| serde_json::json!({ "variant": v.name(), "summary": table }))
+        .collect();
+    super::write_file(out, "memory.json", &serde_json::to_vec_pretty(&json)?)?;
+    let chosen = summaries
+        .iter()
+        .find(|(v, _, _)| *v == Variant::Full)
+        .or(summaries.first());
+    if let Some((v, _, table)) = chosen {
+        let bars: Vec<(String, f64)> = table
+            .modules
+            .iter()
+            .chain([&table.total])
+            .filter_map(|m| Some((m.name.clone(), m.peak_bytes? as f64 / 1e6)))
+            .collect();
+        let title = format!("Peak allocated memory by module: {} (measured)", v.name());
+        let chart =
+            fusenav_eval::charts::bar_chart(&title, "MB", &bars).map_err(anyhow::Error::msg)?;
+        let path = out.join("memory.png");
+        fusenav_kitti::image::write_png(&path, &chart)?;
+    }
+    println!("report: {}", out.join("memory.md").display());
     Ok(())
 }

@@ -17,6 +17,8 @@ use fusenav_runtime::{run, Decision, Policy, Preprocess, RunOptions};
 use fusenav_train::predictor::predictions;
 use fusenav_train::Network;
 
+use super::video::Video;
+
 /// The goal the planner gives when the sequence has no poses: 30 m straight ahead.
 const DEFAULT_GOAL: [f32; 2] = [30.0, 0.0];
 
@@ -115,6 +117,7 @@ impl Policy for StreamingNetwork {
             relative_pose: p.relative_pose,
             reliability: p.reliability.unwrap_or_default(),
             fusion_weights: p.fusion_weights.unwrap_or_default(),
+            bev: p.bev,
         })
     }
 }
@@ -132,6 +135,7 @@ pub fn run_sequence(
     model: &Path,
     out: &Path,
     realtime: bool,
+    video: Option<&Path>,
     device: &Device,
 ) -> anyhow::Result<()> {
     let network = Network::valid(
@@ -165,9 +169,15 @@ pub fn run_sequence(
         realtime,
         ..RunOptions::default()
     };
+    let mut video = video
+        .map(|dir| Video::new(dir, &sequence, DEFAULT_GOAL))
+        .transpose()?;
     let summary = run(&sequence, &mut prep, &mut policy, &options, &mut |frame| {
         for fault in &frame.faults {
             eprintln!("warning: {fault}");
+        }
+        if let Some(video) = &mut video {
+            video.frame(frame).map_err(std::io::Error::other)?;
         }
         serde_json::to_writer(&mut lines, frame).map_err(std::io::Error::other)?;
         lines.write_all(b"\n")

@@ -1,5 +1,5 @@
 //! Shared foundations of fusenav: SE(3) poses, pinhole projection of LiDAR
-//! points into images, and atomic file output.
+//! points into images, the route arc to a goal, and atomic file output.
 //!
 //! Frames follow `SPEC.md` section 1: the ego frame is the Velodyne frame
 //! (x forward, y left, z up, metres). Transforms are named `a_from_b`, so that
@@ -7,6 +7,7 @@
 
 pub mod atomic;
 pub mod projection;
+pub mod route;
 pub mod se3;
 
 pub use projection::{ImageSize, ProjectedPoint, Projection};

@@ -35,6 +35,10 @@ pub struct AugmentConfig {
     pub dropout_prob: f64,
     /// Up to this share of the points is dropped.
     pub max_dropout: f64,
+    /// The share of samples trained without the LiDAR motion prior, so that
+    /// the network also learns to drive where registration fails or a scan
+    /// is missing. Applied by the trainer, which computes the prior.
+    pub prior_dropout_prob: f64,
 }
 
 impl Default for AugmentConfig {
@@ -52,6 +56,7 @@ impl Default for AugmentConfig {
             jitter_sigma_m: 0.01,
             dropout_prob: 0.5,
             max_dropout: 0.2,
+            prior_dropout_prob: 0.1,
         }
     }
 }
@@ -66,6 +71,7 @@ impl AugmentConfig {
             scale_prob: 0.0,
             jitter_prob: 0.0,
             dropout_prob: 0.0,
+            prior_dropout_prob: 0.0,
             ..Self::default()
         }
     }

@@ -1,8 +1,12 @@
-//! The constant-velocity baseline: the last observed motion, extrapolated.
-//! It sees ground-truth past motion (which no network input holds), so it is
-//! a strong reference for short horizons: a learned model that cannot beat
-//! it has not learned to navigate.
+//! Non-learned baselines that extrapolate the last observed motion.
+//! - Constant velocity repeats it: speed and turn rate.
+//! - Goal arc keeps its speed along the arc to the goal point (the route).
+//!
+//! Both see ground-truth past motion (which no network input holds), so
+//! they are strong references for short horizons: a learned model that
+//! cannot beat them has not learned to navigate.
 
+use fusenav_core::route::{arc_positions, curvature_to};
 use fusenav_core::se3::repeated_positions;
 use fusenav_data::targets::{
     pose_from_relative_vector, relative_pose_vector, COMMAND_HORIZON, STOP_DISTANCE_M,
@@ -12,12 +16,44 @@ use fusenav_data::{Command, SampleData};
 
 use crate::predictor::{Prediction, Predictor};
 
-pub struct ConstantVelocity;
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Baseline {
+    ConstantVelocity,
+    GoalArc,
+}
 
-impl ConstantVelocity {
-    /// Waypoints and command from repeating dT_t (the motion from t-1 to t);
-    /// the relative pose estimate of t is dT_{t-1}, the motion before it.
-    pub fn predict_one(sample: &SampleData) -> Prediction {
+/// The command SPEC 3 would give a drive of `distance_m` and `heading_deg`
+/// over the command horizon.
+fn command_of(distance_m: f64, heading_deg: f64) -> Command {
+    if distance_m < STOP_DISTANCE_M {
+        Command::Stop
+    } else if heading_deg > TURN_THRESHOLD_DEG {
+        Command::Left
+    } else if heading_deg < -TURN_THRESHOLD_DEG {
+        Command::Right
+    } else {
+        Command::Straight
+    }
+}
+
+impl Baseline {
+    pub const ALL: [Baseline; 2] = [Baseline::ConstantVelocity, Baseline::GoalArc];
+
+    /// The name on the command line.
+    pub fn key(self) -> &'static str {
+        match self {
+            Baseline::ConstantVelocity => "cv",
+            Baseline::GoalArc => "arc",
+        }
+    }
+
+    pub fn from_key(key: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|b| b.key() == key)
+    }
+
+    /// Waypoints and command of the last frame; the relative pose estimate
+    /// of t is dT_{t-1}, the motion before it.
+    pub fn predict_one(self, sample: &SampleData) -> Prediction {
         let motions = &sample.past_motion;
         let last = motions.last().copied().unwrap_or([0.0; 6]);
         let before = if motions.len() >= 2 {
@@ -26,23 +62,24 @@ impl ConstantVelocity {
             last
         };
         let step = pose_from_relative_vector(&last);
-        let positions = repeated_positions(&step, WAYPOINT_STRIDE, WAYPOINTS);
-        let waypoints = std::array::from_fn(|k| positions[k]);
         let horizon = COMMAND_HORIZON as f64;
-        let distance = step.translation.vector.norm() * horizon;
-        let heading = fusenav_core::se3::yaw(&step).to_degrees() * horizon;
-        let command = if distance < STOP_DISTANCE_M {
-            Command::Stop
-        } else if heading > TURN_THRESHOLD_DEG {
-            Command::Left
-        } else if heading < -TURN_THRESHOLD_DEG {
-            Command::Right
-        } else {
-            Command::Straight
+        let speed = step.translation.vector.xy().norm(); // metres a frame
+        let (positions, heading_deg) = match self {
+            Baseline::ConstantVelocity => (
+                repeated_positions(&step, WAYPOINT_STRIDE, WAYPOINTS),
+                fusenav_core::se3::yaw(&step).to_degrees() * horizon,
+            ),
+            Baseline::GoalArc => {
+                let goal = sample.targets.goal;
+                (
+                    arc_positions(goal, speed * WAYPOINT_STRIDE as f64, WAYPOINTS),
+                    (curvature_to(goal) * speed * horizon).to_degrees(),
+                )
+            }
         };
         Prediction {
-            waypoints,
-            command: command.index(),
+            waypoints: std::array::from_fn(|k| positions[k]),
+            command: command_of(speed * horizon, heading_deg).index(),
             relative_pose: relative_pose_vector(&pose_from_relative_vector(&before)),
             bev: None,
             reliability: None,
@@ -51,13 +88,16 @@ impl ConstantVelocity {
     }
 }
 
-impl Predictor for ConstantVelocity {
+impl Predictor for Baseline {
     fn name(&self) -> String {
-        "constant velocity".into()
+        match self {
+            Baseline::ConstantVelocity => "constant velocity".into(),
+            Baseline::GoalArc => "goal arc".into(),
+        }
     }
 
     fn predict(&mut self, samples: &[SampleData]) -> Result<Vec<Prediction>, String> {
-        Ok(samples.iter().map(Self::predict_one).collect())
+        Ok(samples.iter().map(|s| self.predict_one(s)).collect())
     }
 
     fn batch_size(&self) -> usize {

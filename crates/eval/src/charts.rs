@@ -66,8 +66,13 @@ fn image_of(buffer: Vec<u8>, width: u32, height: u32) -> RgbImage {
 
 /// Panels side by side, each with its lines and a legend.
 pub fn line_chart(panels: &[Panel]) -> Result<RgbImage, String> {
+    let width = WIDTH * panels.len().max(1) as u32 / 2 + WIDTH / 2;
+    line_chart_sized(panels, width, HEIGHT)
+}
+
+/// [`line_chart`] at a given size in pixels.
+pub fn line_chart_sized(panels: &[Panel], w: u32, h: u32) -> Result<RgbImage, String> {
     register();
-    let (w, h) = (WIDTH * panels.len().max(1) as u32 / 2 + WIDTH / 2, HEIGHT);
     let mut buffer = vec![255u8; (w * h * 3) as usize];
     {
         let root = BitMapBackend::with_buffer(&mut buffer, (w, h)).into_drawing_area();

@@ -1,6 +1,7 @@
-//! Pictures of one frame for reports: the camera image with the LiDAR points
-//! and the true and predicted paths projected into it, and a bird's-eye view
-//! with the BEV ground truth, the points and both paths.
+//! Pictures of one frame for reports and `fusenav run --video`: the camera
+//! image with the LiDAR points and the true and predicted paths projected
+//! into it, and a bird's-eye view with a BEV grid (ground truth or
+//! predicted), the points and both paths.
 
 use fusenav_data::FrameData;
 use fusenav_kitti::sidecar::{
@@ -90,7 +91,7 @@ fn bev_pixel(x: f32, y: f32) -> (f32, f32) {
     ((BEV_HALF_WIDTH_M - y) * scale, (BEV_MAX_X_M - x) * scale)
 }
 
-/// The BEV ground truth, the points, both paths and the goal.
+/// A BEV grid, the points, both paths and the goal.
 pub fn bird_view(
     frame: &FrameData,
     bev: &BevGrid,
@@ -137,4 +138,26 @@ pub fn bird_view(
     let (gx, gy) = bev_pixel(goal[0], goal[1]);
     disc(&mut image, gx, gy, 5.0, Rgb([60, 140, 255]));
     image
+}
+
+/// Images one after the other, left to right (`horizontal`) or top to
+/// bottom, on a dark background where their sizes differ.
+pub fn tile(images: &[&RgbImage], horizontal: bool) -> RgbImage {
+    let along = |i: &RgbImage| if horizontal { i.width() } else { i.height() };
+    let across = |i: &RgbImage| if horizontal { i.height() } else { i.width() };
+    let length: u32 = images.iter().map(|i| along(i)).sum();
+    let breadth = images.iter().map(|i| across(i)).max().unwrap_or(0);
+    let (w, h) = if horizontal {
+        (length, breadth)
+    } else {
+        (breadth, length)
+    };
+    let mut out = RgbImage::from_pixel(w.max(1), h.max(1), Rgb([20, 20, 24]));
+    let mut offset = 0;
+    for image in images {
+        let (x, y) = if horizontal { (offset, 0) } else { (0, offset) };
+        image::imageops::replace(&mut out, *image, i64::from(x), i64::from(y));
+        offset += along(image);
+    }
+    out
 }

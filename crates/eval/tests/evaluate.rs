@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use fusenav_data::corrupt::Corruption;
 use fusenav_data::{SampleData, SampleSet};
-use fusenav_eval::baseline::ConstantVelocity;
+use fusenav_eval::baseline::Baseline;
 use fusenav_eval::{evaluate, EvalOptions, Prediction, Predictor};
 use fusenav_kitti::dataset::{DatasetIndex, Part, WindowConfig};
 use fusenav_kitti::sequence::open_odometry_sequence;
@@ -95,7 +95,13 @@ fn oracle_offset_and_baseline() {
     assert_eq!(off.navigation.na, 0.0);
     assert!((off.navigation.ade_m - 0.6).abs() < 1e-5);
 
-    let cv = evaluate(set.clone(), &mut ConstantVelocity, &options, &mut |_, _| {}).unwrap();
+    let cv = evaluate(
+        set.clone(),
+        &mut Baseline::ConstantVelocity,
+        &options,
+        &mut |_, _| {},
+    )
+    .unwrap();
     let cv_summary = cv.overall().unwrap();
     assert!(
         cv_summary.navigation.ade_m > 0.0 && cv_summary.navigation.ade_m < 5.0,

@@ -138,6 +138,18 @@ impl Default for BevGrid {
     }
 }
 
+impl BevClass {
+    /// The class of a cell value of the sidecar PNG (and of predictions).
+    pub fn from_index(value: u8) -> Option<Self> {
+        match value {
+            0 => Some(BevClass::Free),
+            1 => Some(BevClass::Static),
+            2 => Some(BevClass::Dynamic),
+            _ => None,
+        }
+    }
+}
+
 impl BevGrid {
     /// The ego-frame (x, y) of the centre of cell (row, col).
     pub fn cell_center_m(row: usize, col: usize) -> (f32, f32) {
@@ -290,14 +302,13 @@ pub fn read_bev(path: &Path) -> Result<BevGrid> {
     let cells = image
         .as_raw()
         .iter()
-        .map(|&v| match v {
-            0 => Ok(BevClass::Free),
-            1 => Ok(BevClass::Static),
-            2 => Ok(BevClass::Dynamic),
-            other => Err(KittiError::layout(
-                path,
-                format!("BEV cell value {other} is no class (0 free, 1 static, 2 dynamic)"),
-            )),
+        .map(|&v| {
+            BevClass::from_index(v).ok_or_else(|| {
+                KittiError::layout(
+                    path,
+                    format!("BEV cell value {v} is no class (0 free, 1 static, 2 dynamic)"),
+                )
+            })
         })
         .collect::<Result<Vec<_>>>()?;
     Ok(BevGrid { cells })

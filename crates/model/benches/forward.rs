@@ -1,10 +1,12 @@
 //! Batch-1 forward of every variant at default sizes on a real KITTI frame:
 //! the streaming step (one new frame, the runtime's path) and, for the full
 //! model, the batched window of T = 4 frames. Preprocessing is not included
-//! (see fusenav-points' bench).
+//! (see fusenav-points' bench). Also the backend's matrix-multiply rate
+//! (criterion's elements/s are FLOP/s), the peak the network's FLOP count
+//! per frame is judged against.
 
 use burn::prelude::*;
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use fusenav_kitti::calib::read_raw_calib;
 use fusenav_kitti::fixtures::kitti_fixtures;
 use fusenav_kitti::image::read_image;
@@ -31,6 +33,21 @@ fn kitti_frame(config: &FusionNetConfig) -> Result<FrameInput, String> {
         &config.points.preprocess_config(),
     )
     .map_err(|e| e.to_string())
+}
+
+/// Square f32 matrix products on the flex backend: 2 n^3 FLOP each.
+fn matmul_peak(c: &mut Criterion) {
+    let device = Device::flex();
+    let mut group = c.benchmark_group("matmul");
+    for n in [256usize, 512, 1024] {
+        let a = Tensor::<2>::random([n, n], burn::tensor::Distribution::Default, &device);
+        let b = Tensor::<2>::random([n, n], burn::tensor::Distribution::Default, &device);
+        group.throughput(Throughput::Elements(2 * (n as u64).pow(3)));
+        group.bench_function(format!("{n}x{n}"), |bench| {
+            bench.iter(|| a.clone().matmul(b.clone()).into_data())
+        });
+    }
+    group.finish();
 }
 
 fn bench(c: &mut Criterion) {
@@ -79,6 +96,6 @@ fn bench(c: &mut Criterion) {
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(20).measurement_time(std::time::Duration::from_secs(4));
-    targets = bench
+    targets = bench, matmul_peak
 }
 criterion_main!(benches);

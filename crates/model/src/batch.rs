@@ -130,11 +130,17 @@ impl NavBatch {
 
     /// The frames of step `t` of every sample.
     pub fn step(&self, t: usize) -> FrameTensors {
+        self.window(t..t + 1)
+    }
+
+    /// The frames of steps `steps` of every sample, sample-major as in `frames`.
+    pub fn window(&self, steps: std::ops::Range<usize>) -> FrameTensors {
         let rows: Vec<i64> = (0..self.batch)
-            .map(|b| (b * self.steps + t) as i64)
+            .flat_map(|b| steps.clone().map(move |t| (b * self.steps + t) as i64))
             .collect();
+        let count = rows.len();
         self.frames.select(Tensor::from_data(
-            TensorData::new(rows, [self.batch]),
+            TensorData::new(rows, [count]),
             &self.goal.device(),
         ))
     }

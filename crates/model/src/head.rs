@@ -1,7 +1,8 @@
 //! The navigation decision head: from the fused features of the current
 //! frame (the fast path), the temporal context, the goal and the motion
 //! prior, it predicts the waypoints, the command, the relative pose, and
-//! decodes the BEV feature map into the environment grid.
+//! decodes the BEV feature map into the environment grid. The waypoints come
+//! from TransFuser's autoregressive GRU, which reads the goal at every step.
 //!
 //! With a motion prior (LiDAR registration of the last two scans), the
 //! waypoints are its constant-velocity extrapolation plus a learned
@@ -12,7 +13,7 @@
 
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::interpolate::{Interpolate2d, Interpolate2dConfig};
-use burn::nn::{Linear, LinearConfig, PaddingConfig2d};
+use burn::nn::{Gru, GruConfig, Linear, LinearConfig, PaddingConfig2d};
 use burn::prelude::*;
 use burn::tensor::activation::relu;
 use fusenav_points::BEV_GRID;
@@ -28,7 +29,7 @@ pub const POSE_DOF: usize = 6;
 /// {free, static obstacle, dynamic obstacle}.
 pub const BEV_CLASSES: usize = 3;
 /// Goals are about 30 m away (SPEC 2): this scales them to about 1.
-const GOAL_SCALE_M: f64 = 30.0;
+pub(crate) const GOAL_SCALE_M: f64 = 30.0;
 /// Frames between waypoints (SPEC 3: t + 2k).
 pub const WAYPOINT_STRIDE: usize = 2;
 /// Waypoints are 0.2 s apart: a step of 2 m is 36 km/h. The scale of a
@@ -58,7 +59,7 @@ pub struct DecisionHead {
     /// None when the head takes no motion prior.
     prior: Option<Linear>,
     trunk: Mlp,
-    waypoints: Linear,
+    waypoints: WaypointDecoder,
     command: Linear,
     pose: Linear,
     bev_context: Linear,
@@ -103,7 +104,7 @@ impl HeadConfig {
         DecisionHead {
             prior: prior.then(|| LinearConfig::new(PRIOR_FEATURES, PRIOR_EMBEDDING).init(device)),
             trunk: MlpConfig::new(vec![input, self.hidden, self.hidden]).init(device),
-            waypoints: linear(2 * WAYPOINTS),
+            waypoints: WaypointDecoder::new(self.hidden, device),
             command: linear(COMMANDS),
             pose: linear(POSE_DOF),
             bev_context: linear(dim),
@@ -163,18 +164,16 @@ impl DecisionHead {
         bev: Tensor<4>,
     ) -> HeadOutput {
         let [b, _] = fused.dims();
+        let goal = goal / GOAL_SCALE_M;
         let mut inputs = vec![fused];
         inputs.extend(context);
-        inputs.push(goal / GOAL_SCALE_M);
+        inputs.push(goal.clone());
         let prior = self.prior.as_ref().map(|embed| {
             inputs.push(relu(embed.forward(prior_features(prior))));
             prior
         });
         let trunk = self.trunk.forward(Tensor::cat(inputs, 1)); // [B, hidden]
-        let steps = self
-            .waypoints
-            .forward(trunk.clone())
-            .reshape([b, WAYPOINTS, 2]);
+        let steps = self.waypoints.forward(trunk.clone(), goal);
         let [_, d, _, _] = bev.dims();
         let context_map = self
             .bev_context
@@ -186,6 +185,41 @@ impl DecisionHead {
             relative_pose: pose_on_prior(self.pose.forward(trunk), prior),
             bev_logits: self.bev_decoder.forward(bev + context_map),
         }
+    }
+}
+
+/// TransFuser's autoregressive waypoint decoder: the GRU state starts at the
+/// head's features, each step reads the offsets so far and the goal and
+/// adds one.
+#[derive(Module, Debug)]
+pub struct WaypointDecoder {
+    gru: Gru,
+    step: Linear,
+}
+
+impl WaypointDecoder {
+    pub fn new(hidden: usize, device: &Device) -> Self {
+        Self {
+            gru: GruConfig::new(4, hidden, true).init(device),
+            step: LinearConfig::new(hidden, 2).init(device),
+        }
+    }
+
+    /// # Shapes
+    /// `features [B, H]`, `goal [B, 2]` (scaled) -> per-step offsets `[B, 10, 2]`
+    pub fn forward(&self, features: Tensor<2>, goal: Tensor<2>) -> Tensor<3> {
+        let [b, _] = features.dims();
+        let mut state = features;
+        let mut position = Tensor::zeros([b, 2], &state.device());
+        let mut steps = Vec::with_capacity(WAYPOINTS);
+        for _ in 0..WAYPOINTS {
+            let input = Tensor::cat(vec![position.clone(), goal.clone()], 1).unsqueeze_dim(1); // [B, 1, 4]
+            state = self.gru.forward(input, Some(state)).squeeze_dim(1);
+            let step = self.step.forward(state.clone());
+            position = position + step.clone();
+            steps.push(step);
+        }
+        Tensor::stack(steps, 1)
     }
 }
 

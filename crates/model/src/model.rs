@@ -82,6 +82,22 @@ impl FusionNet {
         self.fusion.forward(image.as_ref(), points.as_ref(), frames)
     }
 
+    /// [`FusionNet::encode`] without recording gradients (layers keep their
+    /// training behaviour). Call it after a tracked `encode`: that forward
+    /// initialises burn's lazy parameters, which `no_grad` on a clone would
+    /// otherwise switch off in the original too.
+    fn encode_without_grad(&self, frames: &FrameTensors) -> FusedFrame {
+        let image = self
+            .image
+            .clone()
+            .map(|b| b.no_grad().forward(frames.images.clone()));
+        let points = self.points.clone().map(|b| b.no_grad().forward(frames));
+        self.fusion
+            .clone()
+            .no_grad()
+            .forward(image.as_ref(), points.as_ref(), frames)
+    }
+
     /// The batched form: predictions for the last frame of each sample, from
     /// its window of `T` frames (the last `temporal.steps` of them are used;
     /// without the temporal module, the last frame only).
@@ -101,40 +117,35 @@ impl FusionNet {
             );
             return NavOutput::new(head, fused.reliability, fused.fusion_weights);
         };
-        let fused = self.encode(&batch.frames);
-        let [_, d] = fused.global.dims();
         let window = t.min(temporal.steps);
-        let globals = fused
-            .global
-            .clone()
-            .reshape([b, t, d])
-            .slice([0..b, t - window..t, 0..d]);
-        let tokens = temporal.tokens(fused.bev.clone());
-        let [_, n, _] = tokens.dims();
-        let tokens = tokens
-            .reshape([b, t, n, d])
-            .slice([0..b, t - window..t, 0..n, 0..d]);
-        let context = temporal.forward(globals, tokens);
-        let last = |x: Tensor<2>| {
-            let [_, c] = x.dims();
-            x.reshape([b, t, c])
-                .slice([0..b, t - 1..t, 0..c])
-                .squeeze_dim(1)
-        };
-        let [_, _, h, w] = fused.bev.dims();
-        let bev = fused
-            .bev
-            .reshape([b, t, d, h, w])
-            .slice([0..b, t - 1..t, 0..d, 0..h, 0..w])
-            .squeeze_dim(1);
+        // History frames are encoded without gradients: the encoders learn
+        // from the current frame, the temporal module from all of them, and
+        // a training step costs less than half of backpropagating through
+        // every frame.
+        let current = self.encode(&batch.step(t - 1));
+        let history =
+            (window > 1).then(|| self.encode_without_grad(&batch.window(t - window..t - 1)));
+        let [_, d] = current.global.dims();
+        let tokens_of = |frame: &FusedFrame| temporal.tokens(frame.bev.clone());
+        let current_tokens = tokens_of(&current);
+        let [_, n, _] = current_tokens.dims();
+        let mut globals = Vec::with_capacity(2);
+        let mut tokens = Vec::with_capacity(2);
+        if let Some(history) = &history {
+            globals.push(history.global.clone().reshape([b, window - 1, d]));
+            tokens.push(tokens_of(history).reshape([b, window - 1, n, d]));
+        }
+        globals.push(current.global.clone().reshape([b, 1, d]));
+        tokens.push(current_tokens.reshape([b, 1, n, d]));
+        let context = temporal.forward(Tensor::cat(globals, 1), Tensor::cat(tokens, 1));
         let head = self.head.forward(
-            last(fused.global),
+            current.global,
             Some(context),
             batch.goal.clone(),
             &batch.prior,
-            bev,
+            current.bev,
         );
-        NavOutput::new(head, last(fused.reliability), last(fused.fusion_weights))
+        NavOutput::new(head, current.reliability, current.fusion_weights)
     }
 
     /// The streaming form: one new frame per sample, the state carried over.

@@ -73,7 +73,7 @@ impl AllocationProbe for CountingAllocator {
     }
 }
 
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct ModuleSummary {
     pub name: String,
     pub parameters: usize,
@@ -83,7 +83,7 @@ pub struct ModuleSummary {
     pub peak_bytes: Option<usize>,
 }
 
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct ModelSummary {
     pub modules: Vec<ModuleSummary>,
     /// The whole streaming step, measured end to end.
@@ -110,7 +110,9 @@ impl ModelSummary {
 }
 
 /// Runs `f` `repeats` times (at least once): median milliseconds, largest
-/// peak above the bytes live at each start, and the last result.
+/// peak above the bytes live at each start, and the last result. With more
+/// than one repeat the first run is a warm-up for the peak: it also counts
+/// one-off allocations (lazy parameters, thread-local scratch buffers).
 fn measure<T>(
     repeats: usize,
     probe: Option<&dyn AllocationProbe>,
@@ -118,19 +120,19 @@ fn measure<T>(
 ) -> (f64, Option<usize>, T) {
     let mut times = Vec::new();
     let mut peak: Option<usize> = None;
-    let mut run = || {
+    let mut run = |count_peak: bool| {
         let base = probe.map(|p| p.reset_peak());
         let start = Instant::now();
         let out = f();
         times.push(start.elapsed().as_secs_f64() * 1e3);
-        if let (Some(p), Some(base)) = (probe, base) {
+        if let (Some(p), Some(base), true) = (probe, base, count_peak) {
             peak = Some(peak.unwrap_or(0).max(p.peak_bytes().saturating_sub(base)));
         }
         out
     };
-    let mut out = run();
+    let mut out = run(repeats <= 1);
     for _ in 1..repeats {
-        out = run();
+        out = run(true);
     }
     times.sort_by(f64::total_cmp);
     (times[times.len() / 2], peak, out)

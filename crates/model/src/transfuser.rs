@@ -10,7 +10,7 @@ use burn::nn::interpolate::{Interpolate2d, Interpolate2dConfig};
 use burn::nn::transformer::{
     TransformerEncoder, TransformerEncoderConfig, TransformerEncoderInput,
 };
-use burn::nn::{Gru, GruConfig, Linear, LinearConfig};
+use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
 use burn::tensor::activation::relu;
 use burn::tensor::module::adaptive_avg_pool2d;
@@ -20,7 +20,7 @@ use crate::batch::NavBatch;
 use crate::blocks::{ConvNorm, ConvNormConfig, ResidualBlock, ResidualBlockConfig};
 use crate::head::{
     pose_on_prior, prior_features, waypoints_on_prior, BevDecoder, BevDecoderConfig, HeadOutput,
-    COMMANDS, POSE_DOF, PRIOR_FEATURES, WAYPOINTS,
+    WaypointDecoder, COMMANDS, GOAL_SCALE_M, POSE_DOF, PRIOR_FEATURES,
 };
 use crate::input::{IMAGE_HEIGHT, IMAGE_WIDTH};
 use crate::output::{NavModel, NavOutput};
@@ -28,7 +28,6 @@ use crate::output::{NavModel, NavOutput};
 /// Tokens each stream is pooled to before a fusion Transformer.
 const IMAGE_ANCHORS: [usize; 2] = [4, 13];
 const BEV_ANCHORS: [usize; 2] = [4, 4];
-const GOAL_SCALE_M: f64 = 30.0;
 
 #[derive(Config, Debug)]
 pub struct TransFuserConfig {
@@ -55,8 +54,7 @@ pub struct TransFuser {
     /// One per stage; None where the stage is not fused.
     fusers: Vec<Option<ScaleFusion>>,
     join: Linear,
-    gru: Gru,
-    waypoint: Linear,
+    waypoints: WaypointDecoder,
     command: Linear,
     pose: Linear,
     bev_decoder: BevDecoder,
@@ -120,8 +118,7 @@ impl TransFuserConfig {
             bev_stages: stages(BEV_HISTOGRAM_CHANNELS),
             fusers,
             join: LinearConfig::new(2 * last + PRIOR_FEATURES, self.hidden).init(device),
-            gru: GruConfig::new(4, self.hidden, true).init(device),
-            waypoint: LinearConfig::new(self.hidden, 2).init(device),
+            waypoints: WaypointDecoder::new(self.hidden, device),
             command: LinearConfig::new(self.hidden, COMMANDS).init(device),
             pose: LinearConfig::new(self.hidden, POSE_DOF).init(device),
             bev_decoder: BevDecoderConfig::new(last, self.bev_channels).init(device),
@@ -168,7 +165,11 @@ impl TransFuser {
             vec![pool(image), pool(bev.clone()), prior_features(&batch.prior)],
             1,
         ))); // [B, hidden]
-        let steps = self.decode_waypoints(fused.clone(), batch.goal.clone());
+             // The offsets correct the motion prior's extrapolation as in the
+             // fusion network's head (TransFuser reads the measured speed instead).
+        let steps = self
+            .waypoints
+            .forward(fused.clone(), batch.goal.clone() / GOAL_SCALE_M);
         let head = HeadOutput {
             waypoints: waypoints_on_prior(steps, Some(&batch.prior)),
             command_logits: self.command.forward(fused.clone()),
@@ -178,29 +179,6 @@ impl TransFuser {
         let presence = Tensor::stack::<2>(vec![frames.image_present, frames.lidar_present], 1);
         let weights = presence.clone() / presence.clone().sum_dim(1).clamp_min(1.0);
         NavOutput::new(head, presence, weights)
-    }
-
-    /// TransFuser's autoregressive decoder: the GRU state starts at the fused
-    /// features, each step reads the offsets so far and the goal and adds
-    /// one; the offsets correct the motion prior's extrapolation as in the
-    /// fusion network's head (TransFuser reads the measured speed instead).
-    ///
-    /// # Shapes
-    /// `fused [B, H]`, `goal [B, 2]` -> per-step offsets `[B, 10, 2]`
-    fn decode_waypoints(&self, fused: Tensor<2>, goal: Tensor<2>) -> Tensor<3> {
-        let [b, _] = fused.dims();
-        let goal = goal / GOAL_SCALE_M;
-        let mut state = fused;
-        let mut position = Tensor::zeros([b, 2], &state.device());
-        let mut steps = Vec::with_capacity(WAYPOINTS);
-        for _ in 0..WAYPOINTS {
-            let input = Tensor::cat(vec![position.clone(), goal.clone()], 1).unsqueeze_dim(1); // [B, 1, 4]
-            state = self.gru.forward(input, Some(state)).squeeze_dim(1);
-            let step = self.waypoint.forward(state.clone());
-            position = position + step.clone();
-            steps.push(step);
-        }
-        Tensor::stack(steps, 1)
     }
 }
 

@@ -9,5 +9,5 @@ pub mod pipeline;
 pub mod policy;
 pub mod stats;
 
-pub use pipeline::{run, FrameOutput, FrameStatus, RunOptions, RunSummary};
+pub use pipeline::{read_frame, run, FrameOutput, FrameStatus, RunOptions, RunSummary};
 pub use policy::{Decision, Policy, Preprocess};

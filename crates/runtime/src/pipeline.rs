@@ -134,7 +134,7 @@ fn ms(since: Instant) -> f64 {
 }
 
 /// Reads one frame, turning every problem into a fault that names the file.
-fn read_frame(sequence: &Sequence, index: usize) -> (FrameData, Vec<String>) {
+pub fn read_frame(sequence: &Sequence, index: usize) -> (FrameData, Vec<String>) {
     let files = &sequence.frames[index];
     let mut faults = Vec::new();
     let image = match sequence.read_image(index) {

@@ -15,6 +15,10 @@ pub struct Decision {
     pub reliability: [f32; 2],
     /// (camera, LiDAR).
     pub fusion_weights: [f32; 2],
+    /// The predicted BEV classes (`fusenav_kitti::sidecar` layout), for the
+    /// pictures of `--video`; too bulky for the JSON lines.
+    #[serde(skip)]
+    pub bev: Option<Vec<u8>>,
 }
 
 /// Turns a decoded frame into what the policy reads. Runs on the

@@ -44,6 +44,7 @@ impl Policy for Forward {
             relative_pose: [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             reliability: weights,
             fusion_weights: weights,
+            bev: None,
         })
     }
 }

@@ -22,7 +22,7 @@ use fusenav_eval::{evaluate, EvalOptions};
 use fusenav_kitti::dataset::Part;
 use fusenav_model::NavBatch;
 use rand::seq::SliceRandom;
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
 
 use crate::batch::{prepare, split, Prepared, TargetTensors};
@@ -356,7 +356,11 @@ pub fn train(
                             .wrapping_mul(0x9E37_79B9_7F4A_7C15),
                     );
                     augment(&mut sample, &augment_config, &mut rng);
-                    prepare(&sample, steps_needed, &preprocess)
+                    let mut prepared = prepare(&sample, steps_needed, &preprocess)?;
+                    if rng.random_bool(augment_config.prior_dropout_prob.clamp(0.0, 1.0)) {
+                        prepared.input.motion_prior = None;
+                    }
+                    Ok(prepared)
                 },
             )
         };
