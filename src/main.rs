@@ -7,10 +7,13 @@ use clap::{Parser, Subcommand};
 
 mod commands;
 
-/// Counts allocations, for the per-module peak bytes of `fusenav model summary`.
+/// mimalloc, counting allocations for the per-module peak bytes of `fusenav
+/// model summary`. The network allocates every op's output afresh; glibc's
+/// malloc maps and unmaps the large ones each time, and with mimalloc the
+/// streaming step takes about a fifth less time (README, Performance).
 #[global_allocator]
-static ALLOCATOR: fusenav_model::summary::CountingAllocator =
-    fusenav_model::summary::CountingAllocator::new();
+static ALLOCATOR: fusenav_model::summary::CountingAllocator<mimalloc::MiMalloc> =
+    fusenav_model::summary::CountingAllocator::new(mimalloc::MiMalloc);
 
 #[derive(Parser, Debug)]
 #[command(

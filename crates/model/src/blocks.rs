@@ -5,6 +5,9 @@ use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::{BatchNorm, BatchNormConfig, Linear, LinearConfig, PaddingConfig2d};
 use burn::prelude::*;
 use burn::tensor::activation::relu;
+use burn::tensor::module::conv2d;
+use burn::tensor::ops::{ConvOptions, PadMode};
+use burn::tensor::s;
 
 #[derive(Config, Debug)]
 pub struct ConvNormConfig {
@@ -21,7 +24,15 @@ pub struct ConvNormConfig {
 pub struct ConvNorm {
     conv: Conv2d,
     norm: BatchNorm,
+    kernel: usize,
+    stride: usize,
 }
+
+/// Up to this many input channels a convolution is computed as strided
+/// slices and one matrix product: the flex backend's small-channel path
+/// takes 1.75 ms for the image stem (3 -> 16 channels, stride 2, 128 x 416),
+/// this 0.56 ms (measured 2026-12-13, same results to 2.4e-7).
+const SLICED_CONV_MAX_CHANNELS: usize = 4;
 
 impl ConvNormConfig {
     pub fn init(&self, device: &Device) -> ConvNorm {
@@ -33,6 +44,8 @@ impl ConvNormConfig {
                 .with_bias(false)
                 .init(device),
             norm: BatchNormConfig::new(self.channels_out).init(device),
+            kernel: self.kernel,
+            stride: self.stride,
         }
     }
 }
@@ -41,8 +54,59 @@ impl ConvNorm {
     /// # Shapes
     /// `[N, C_in, H, W] -> [N, C_out, H / stride, W / stride]` (rounded up)
     pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
-        self.norm.forward(self.conv.forward(x))
+        let [_, channels, _, _] = x.dims();
+        let y = if self.kernel == 1 && self.stride > 1 {
+            // The backend's fast 1x1 path is for stride 1 only: pick the
+            // pixels first (0.07 ms against 0.44-0.63 ms for 16 -> 24 channels
+            // at 64 x 208, measured 2026-12-13).
+            let s = self.stride;
+            let picked = x.slice(s![.., .., 0..;s, 0..;s]);
+            conv2d(
+                picked,
+                self.conv.weight.val(),
+                None,
+                ConvOptions::new([1, 1], [0, 0], [1, 1], 1),
+            )
+        } else if channels <= SLICED_CONV_MAX_CHANNELS {
+            sliced_conv(x, self.conv.weight.val(), self.stride)
+        } else {
+            self.conv.forward(x)
+        };
+        self.norm.forward(y)
     }
+}
+
+/// A "same"-padded convolution without bias as im2col by strided slices
+/// (one per kernel tap) and one matrix product.
+///
+/// # Shapes
+/// `x [N, C, H, W]`, `weight [C_out, C, k, k]` -> `[N, C_out, H / stride, W / stride]` (rounded up)
+fn sliced_conv(x: Tensor<4>, weight: Tensor<4>, stride: usize) -> Tensor<4> {
+    let [n, c, h, w] = x.dims();
+    let [c_out, _, k, _] = weight.dims();
+    let pad = k / 2;
+    let (h_out, w_out) = (
+        (h + 2 * pad - k) / stride + 1,
+        (w + 2 * pad - k) / stride + 1,
+    );
+    let padded = x.pad((pad, pad, pad, pad), PadMode::Constant(0.0));
+    // One slice a channel and tap, in the weight's (channel, row, column)
+    // order: single-channel strided copies are about twice as fast here as
+    // all channels at once.
+    let taps: Vec<Tensor<4>> = (0..c * k * k)
+        .map(|tap| {
+            let (channel, dy, dx) = (tap / (k * k), tap / k % k, tap % k);
+            padded.clone().slice(s![
+                ..,
+                channel..channel + 1,
+                dy..dy + stride * (h_out - 1) + 1;stride,
+                dx..dx + stride * (w_out - 1) + 1;stride
+            ])
+        })
+        .collect();
+    let columns = Tensor::cat(taps, 1).reshape([n, c * k * k, h_out * w_out]);
+    let weight = weight.reshape([1, c_out, c * k * k]);
+    weight.matmul(columns).reshape([n, c_out, h_out, w_out])
 }
 
 #[derive(Config, Debug)]
@@ -163,4 +227,35 @@ fn flatten_rows<const D: usize>(x: Tensor<D>) -> Tensor<2> {
 fn unflatten_rows<const D: usize>(rows: Tensor<2>, mut dims: [usize; D]) -> Tensor<D> {
     dims[D - 1] = rows.dims()[1];
     rows.reshape(dims)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn max_difference(a: Tensor<4>, b: Tensor<4>) -> f32 {
+        (a - b).abs().max().into_scalar::<f32>()
+    }
+
+    #[test]
+    fn the_fast_paths_compute_the_backend_convolution() {
+        let device = Device::flex();
+        for (channels_in, kernel, stride, size) in
+            [(3, 3, 2, [9, 14]), (3, 3, 1, [8, 8]), (6, 1, 2, [9, 12])]
+        {
+            let block = ConvNormConfig::new(channels_in, 5)
+                .with_kernel(kernel)
+                .with_stride(stride)
+                .init(&device);
+            let x = Tensor::<4>::random(
+                [2, channels_in, size[0], size[1]],
+                burn::tensor::Distribution::Default,
+                &device,
+            );
+            let fast = block.forward(x.clone());
+            let reference = block.norm.forward(block.conv.forward(x));
+            assert_eq!(fast.dims(), reference.dims());
+            assert!(max_difference(fast, reference) < 1e-5);
+        }
+    }
 }

@@ -23,15 +23,17 @@ pub trait AllocationProbe {
     fn peak_bytes(&self) -> usize;
 }
 
-/// The system allocator, counting live bytes and their peak.
-pub struct CountingAllocator {
+/// An allocator (the system's by default), counting live bytes and their peak.
+pub struct CountingAllocator<A = System> {
+    inner: A,
     live: AtomicUsize,
     peak: AtomicUsize,
 }
 
-impl CountingAllocator {
-    pub const fn new() -> Self {
+impl<A> CountingAllocator<A> {
+    pub const fn new(inner: A) -> Self {
         Self {
+            inner,
             live: AtomicUsize::new(0),
             peak: AtomicUsize::new(0),
         }
@@ -40,14 +42,14 @@ impl CountingAllocator {
 
 impl Default for CountingAllocator {
     fn default() -> Self {
-        Self::new()
+        Self::new(System)
     }
 }
 
-// SAFETY: every call is forwarded unchanged to `System`; the counters only observe sizes.
-unsafe impl GlobalAlloc for CountingAllocator {
+// SAFETY: every call is forwarded unchanged to `inner`; the counters only observe sizes.
+unsafe impl<A: GlobalAlloc> GlobalAlloc for CountingAllocator<A> {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let p = unsafe { System.alloc(layout) };
+        let p = unsafe { self.inner.alloc(layout) };
         if !p.is_null() {
             let live = self.live.fetch_add(layout.size(), Ordering::Relaxed) + layout.size();
             self.peak.fetch_max(live, Ordering::Relaxed);
@@ -56,12 +58,12 @@ unsafe impl GlobalAlloc for CountingAllocator {
     }
 
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) };
+        unsafe { self.inner.dealloc(ptr, layout) };
         self.live.fetch_sub(layout.size(), Ordering::Relaxed);
     }
 }
 
-impl AllocationProbe for CountingAllocator {
+impl<A> AllocationProbe for CountingAllocator<A> {
     fn reset_peak(&self) -> usize {
         let live = self.live.load(Ordering::Relaxed);
         self.peak.store(live, Ordering::Relaxed);
