@@ -138,6 +138,9 @@ enum Command {
         /// and paths, the predicted BEV grid, reliability and fusion weights.
         #[arg(long)]
         video: Option<PathBuf>,
+        /// Frames left out of the FPS and latency statistics.
+        #[arg(long, default_value_t = 20)]
+        warmup: usize,
     },
     /// Convert a raw drive (DATE/DATE_drive_XXXX_sync) to the odometry layout.
     Convert {
@@ -253,13 +256,19 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             out,
             realtime,
             video,
+            warmup,
         } => {
             let out = out.unwrap_or_else(|| commands::run::default_out(&path));
+            let options = fusenav_runtime::RunOptions {
+                realtime,
+                warmup_frames: warmup,
+                ..fusenav_runtime::RunOptions::default()
+            };
             commands::run::run_sequence(
                 &path,
                 &model,
                 &out,
-                realtime,
+                &options,
                 video.as_deref(),
                 &commands::device("cpu")?,
             )

@@ -130,3 +130,34 @@ fn run_with_video_writes_a_picture_of_every_frame() {
         assert_ne!(camera_pixel, [20, 20, 24], "the camera image is drawn");
     }
 }
+
+#[test]
+fn model_summary_writes_the_memory_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = fusenav(&[
+        "model".as_ref(),
+        "summary".as_ref(),
+        "--variant".as_ref(),
+        "full".as_ref(),
+        "--repeats".as_ref(),
+        "2".as_ref(),
+        "--out".as_ref(),
+        dir.path().as_os_str(),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let json: serde_json::Value =
+        serde_json::from_slice(&fs::read(dir.path().join("memory.json")).unwrap()).unwrap();
+    let summary = &json[0]["summary"];
+    assert_eq!(json[0]["variant"], "full");
+    assert_eq!(summary["modules"].as_array().unwrap().len(), 5);
+    let total = summary["total"]["peak_bytes"].as_u64().unwrap();
+    assert!(
+        total > 1_000_000,
+        "a streaming step allocates megabytes, not {total} bytes"
+    );
+    assert!(fs::read_to_string(dir.path().join("memory.md"))
+        .unwrap()
+        .contains("| total (streaming step) | 428143 |"));
+    let chart = image::open(dir.path().join("memory.png")).unwrap();
+    assert!(chart.width() > 100);
+}

@@ -134,7 +134,7 @@ pub fn run_sequence(
     path: &Path,
     model: &Path,
     out: &Path,
-    realtime: bool,
+    options: &RunOptions,
     video: Option<&Path>,
     device: &Device,
 ) -> anyhow::Result<()> {
@@ -165,14 +165,10 @@ pub fn run_sequence(
         std::fs::File::create(&partial)
             .with_context(|| format!("creating {}", partial.display()))?,
     );
-    let options = RunOptions {
-        realtime,
-        ..RunOptions::default()
-    };
     let mut video = video
         .map(|dir| Video::new(dir, &sequence, DEFAULT_GOAL))
         .transpose()?;
-    let summary = run(&sequence, &mut prep, &mut policy, &options, &mut |frame| {
+    let summary = run(&sequence, &mut prep, &mut policy, options, &mut |frame| {
         for fault in &frame.faults {
             eprintln!("warning: {fault}");
         }

@@ -15,6 +15,10 @@ use fusenav_model::{
     FrameInput, FusionNetConfig, NavBatch, NavSample, StreamState, TransFuserConfig, Variant,
 };
 
+/// The allocator of the `fusenav` binary, so that the figures are its.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn kitti_frame(config: &FusionNetConfig) -> Result<FrameInput, String> {
     let root = kitti_fixtures()?.join("raw/2011_09_26");
     let drive = root.join("2011_09_26_drive_unknown_sync");
