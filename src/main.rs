@@ -138,6 +138,10 @@ enum Command {
         /// and paths, the predicted BEV grid, reliability and fusion weights.
         #[arg(long)]
         video: Option<PathBuf>,
+        /// Also write a Rerun recording (builds with the `rerun` feature):
+        /// the same overlays, the point cloud and the weights over time.
+        #[arg(long)]
+        rrd: Option<PathBuf>,
         /// Frames left out of the FPS and latency statistics.
         #[arg(long, default_value_t = 20)]
         warmup: usize,
@@ -256,6 +260,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             out,
             realtime,
             video,
+            rrd,
             warmup,
         } => {
             let out = out.unwrap_or_else(|| commands::run::default_out(&path));
@@ -270,6 +275,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 &out,
                 &options,
                 video.as_deref(),
+                rrd.as_deref(),
                 &commands::device("cpu")?,
             )
         }

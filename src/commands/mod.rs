@@ -3,6 +3,8 @@ pub mod demo;
 pub mod eval;
 pub mod inspect;
 pub mod model;
+#[cfg(feature = "rerun")]
+pub mod recording;
 pub mod run;
 pub mod synth;
 pub mod train;

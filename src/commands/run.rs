@@ -136,8 +136,16 @@ pub fn run_sequence(
     out: &Path,
     options: &RunOptions,
     video: Option<&Path>,
+    rrd: Option<&Path>,
     device: &Device,
 ) -> anyhow::Result<()> {
+    #[cfg(not(feature = "rerun"))]
+    if let Some(rrd) = rrd {
+        anyhow::bail!(
+            "{}: this fusenav is built without Rerun; build it with `cargo build --release --features rerun`, or write PNG frames with --video DIR",
+            rrd.display()
+        );
+    }
     let network = Network::valid(
         &Network::load(model, device).with_context(|| format!("loading {}", model.display()))?,
     );
@@ -168,6 +176,10 @@ pub fn run_sequence(
     let mut video = video
         .map(|dir| Video::new(dir, &sequence, DEFAULT_GOAL))
         .transpose()?;
+    #[cfg(feature = "rerun")]
+    let mut recording = rrd
+        .map(|path| super::recording::Recording::new(path, &sequence, DEFAULT_GOAL))
+        .transpose()?;
     let summary = run(&sequence, &mut prep, &mut policy, options, &mut |frame| {
         for fault in &frame.faults {
             eprintln!("warning: {fault}");
@@ -175,11 +187,19 @@ pub fn run_sequence(
         if let Some(video) = &mut video {
             video.frame(frame).map_err(std::io::Error::other)?;
         }
+        #[cfg(feature = "rerun")]
+        if let Some(recording) = &mut recording {
+            recording.frame(frame).map_err(std::io::Error::other)?;
+        }
         serde_json::to_writer(&mut lines, frame).map_err(std::io::Error::other)?;
         lines.write_all(b"\n")
     })?;
     lines.flush()?;
     drop(lines);
+    #[cfg(feature = "rerun")]
+    if let Some(recording) = recording {
+        recording.finish()?;
+    }
     std::fs::rename(&partial, &frames_path)?;
     if let Some(calib) = sequence.calibration(0) {
         let tr = calib.cam0_from_velo();

@@ -1,6 +1,7 @@
-//! `fusenav run --video DIR`: one PNG a frame of what the network saw and
-//! decided. Top: the camera image with the LiDAR points and the predicted
-//! (red) and true (green, where the sequence has poses) paths. Bottom: the
+//! What `fusenav run` shows of each frame: `--video DIR` writes a PNG a
+//! frame, `--rrd FILE` (built with the `rerun` feature) a Rerun recording.
+//! The PNG: on top the camera image with the LiDAR points and the predicted
+//! (red) and true (green, where the sequence has poses) paths; below the
 //! bird's-eye view with the predicted BEV grid, the points, both paths and
 //! the goal (blue), and the time series of each sensor's reliability and
 //! fusion weight so far. Frames are re-read and drawn on the policy's
@@ -11,7 +12,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use fusenav_core::Pose;
 use fusenav_data::targets::{goal_at, targets_at};
-use fusenav_data::Command;
+use fusenav_data::{Command, FrameData};
 use fusenav_eval::charts::{line_chart_sized, Panel, Series};
 use fusenav_eval::draw::{bird_view, camera_view, tile};
 use fusenav_kitti::sequence::Sequence;
@@ -22,46 +23,43 @@ use image::{Rgb, RgbImage};
 /// The picture of a frame without an image: KITTI's colour image size.
 const BLANK_SIZE: (u32, u32) = (1242, 375);
 
-pub struct Video<'a> {
-    dir: PathBuf,
+/// A frame as the pictures and the recording show it.
+pub struct Scene {
+    pub data: FrameData,
+    /// Empty where the sequence has no poses.
+    pub truth: Vec<[f32; 2]>,
+    /// Empty where the frame has no decision.
+    pub predicted: Vec<[f32; 2]>,
+    /// The predicted BEV grid (all free without a decision).
+    pub grid: BevGrid,
+    pub goal: [f32; 2],
+}
+
+/// Builds the [`Scene`] of each output frame.
+pub struct Scenes<'a> {
     sequence: &'a Sequence,
     ego_poses: Option<Vec<Pose>>,
     default_goal: [f32; 2],
-    history: Vec<Shares>,
 }
 
-/// A decided frame's time (s), reliability and fusion weights (camera, LiDAR).
-type Shares = (f64, [f32; 2], [f32; 2]);
-
-impl<'a> Video<'a> {
-    pub fn new(dir: &Path, sequence: &'a Sequence, default_goal: [f32; 2]) -> anyhow::Result<Self> {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        Ok(Self {
-            dir: dir.to_path_buf(),
+impl<'a> Scenes<'a> {
+    pub fn new(sequence: &'a Sequence, default_goal: [f32; 2]) -> Self {
+        Self {
             sequence,
             ego_poses: sequence.velo_poses(),
             default_goal,
-            history: Vec::new(),
-        })
+        }
     }
 
-    /// Writes `NNNNNN.png` for `output`'s frame.
-    pub fn frame(&mut self, output: &FrameOutput) -> anyhow::Result<()> {
+    pub fn scene(&self, output: &FrameOutput) -> Scene {
         let (data, _) = read_frame(self.sequence, output.index);
-        let truth = self
-            .ego_poses
-            .as_ref()
+        let poses = self.ego_poses.as_ref();
+        let truth = poses
             .and_then(|poses| targets_at(poses, output.index))
             .map(|t| t.waypoints.to_vec())
             .unwrap_or_default();
-        let goal = self
-            .ego_poses
-            .as_ref()
-            .map_or(self.default_goal, |poses| goal_at(poses, output.index));
+        let goal = poses.map_or(self.default_goal, |poses| goal_at(poses, output.index));
         let decision = output.decision.as_ref();
-        let predicted = decision.map(|d| d.waypoints.to_vec()).unwrap_or_default();
-        let camera = camera_view(&data, &truth, &predicted)
-            .unwrap_or_else(|| RgbImage::from_pixel(BLANK_SIZE.0, BLANK_SIZE.1, Rgb([20, 20, 24])));
         let grid = decision
             .and_then(|d| d.bev.as_ref())
             .and_then(|cells| {
@@ -70,7 +68,56 @@ impl<'a> Video<'a> {
                 cells.map(|cells| BevGrid { cells })
             })
             .unwrap_or_default();
-        let bird = bird_view(&data, &grid, &truth, &predicted, goal);
+        Scene {
+            data,
+            truth,
+            predicted: decision.map(|d| d.waypoints.to_vec()).unwrap_or_default(),
+            grid,
+            goal,
+        }
+    }
+}
+
+impl Scene {
+    pub fn camera_picture(&self) -> RgbImage {
+        camera_view(&self.data, &self.truth, &self.predicted)
+            .unwrap_or_else(|| RgbImage::from_pixel(BLANK_SIZE.0, BLANK_SIZE.1, Rgb([20, 20, 24])))
+    }
+
+    pub fn bird_picture(&self) -> RgbImage {
+        bird_view(
+            &self.data,
+            &self.grid,
+            &self.truth,
+            &self.predicted,
+            self.goal,
+        )
+    }
+}
+
+/// A decided frame's time (s), reliability and fusion weights (camera, LiDAR).
+type Shares = (f64, [f32; 2], [f32; 2]);
+
+pub struct Video<'a> {
+    dir: PathBuf,
+    scenes: Scenes<'a>,
+    history: Vec<Shares>,
+}
+
+impl<'a> Video<'a> {
+    pub fn new(dir: &Path, sequence: &'a Sequence, default_goal: [f32; 2]) -> anyhow::Result<Self> {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            scenes: Scenes::new(sequence, default_goal),
+            history: Vec::new(),
+        })
+    }
+
+    /// Writes `NNNNNN.png` for `output`'s frame.
+    pub fn frame(&mut self, output: &FrameOutput) -> anyhow::Result<()> {
+        let scene = self.scenes.scene(output);
+        let decision = output.decision.as_ref();
         if let Some(d) = decision {
             self.history
                 .push((output.stamp_secs, d.reliability, d.fusion_weights));
@@ -82,6 +129,7 @@ impl<'a> Video<'a> {
             "frame {} ({:?}), command {command}",
             output.index, output.status
         );
+        let (camera, bird) = (scene.camera_picture(), scene.bird_picture());
         let chart = line_chart_sized(
             &[self.weights_panel(title)],
             camera.width().saturating_sub(bird.width()).max(320),

@@ -14,7 +14,7 @@ use crate::bev_colours::{class_colour, range_colour};
 pub const TRUTH: Rgb<u8> = Rgb([40, 220, 60]);
 pub const PREDICTED: Rgb<u8> = Rgb([240, 40, 40]);
 /// Where the road is, in the ego frame: the Velodyne is 1.73 m above it.
-const GROUND_Z_M: f32 = -1.73;
+pub const GROUND_Z_M: f32 = -1.73;
 /// Pixels a BEV cell is drawn with.
 const BEV_PIXELS_PER_CELL: u32 = 6;
 

@@ -4,7 +4,7 @@
 //! and the odometry metrics of the chained relative poses.
 
 pub mod baseline;
-mod bev_colours;
+pub mod bev_colours;
 pub mod charts;
 pub mod conditions;
 pub mod draw;
