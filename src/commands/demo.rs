@@ -14,6 +14,7 @@ use fusenav_eval::baseline::Baseline;
 use fusenav_eval::draw::{bird_view, camera_view};
 use fusenav_eval::report::PAPER_TABLE_I;
 use fusenav_kitti::dataset::{Part, Split};
+use fusenav_model::Variant;
 
 use super::eval::{evaluate_models, open_part, report, write_trajectories, Model, ModelResults};
 
@@ -198,6 +199,31 @@ fn example_pictures(
     Ok(())
 }
 
+/// The memory study on the first test frame: `memory.{md,json,png}` in
+/// `out`, and the table for the report.
+fn memory_study(
+    set: &fusenav_data::SampleSet,
+    out: &Path,
+    device: &Device,
+) -> anyhow::Result<String> {
+    let sample = set.load(0)?;
+    let frame = sample.current();
+    let (Some(image), Some(scan), Some(projection)) = (
+        frame.image.present(),
+        frame.scan.present(),
+        frame.projection,
+    ) else {
+        return Ok("The first test frame lacks a sensor: no memory study.\n".into());
+    };
+    let summaries =
+        super::model::summarize_variants(&[Variant::Full], image, scan, &projection, 5, device)?;
+    super::model::write_report(&summaries, out)?;
+    Ok(summaries
+        .first()
+        .map(|(_, _, table)| table.to_markdown())
+        .unwrap_or_default())
+}
+
 pub fn run(args: DemoArgs, device: &Device) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
     // Load the model first: a missing or broken checkpoint fails before any long work.
@@ -302,6 +328,11 @@ pub fn run(args: DemoArgs, device: &Device) -> anyhow::Result<()> {
     let _ = writeln!(
         md,
         "\n![Table I](table1_na.png)\n\n![camera](example_camera.png)\n\n![bird's-eye view](example_bev.png)\n"
+    );
+    let memory = memory_study(&set, &args.out, device)?;
+    let _ = writeln!(
+        md,
+        "## Memory (paper Fig. 4, measured)\n\nThe full model's streaming step on the first test frame; also in memory.md / memory.json.\n\n{memory}\n![memory](memory.png)\n"
     );
     let _ = writeln!(md, "Finished in {:.0} s.", started.elapsed().as_secs_f64());
     println!("\n{}", table_one(&results, &untrained));

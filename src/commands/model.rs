@@ -7,11 +7,14 @@ use std::path::Path;
 
 use anyhow::Context;
 use burn::prelude::Device;
+use fusenav_core::Projection;
 use fusenav_kitti::calib::{read_raw_calib, LEFT_COLOUR_CAMERA};
 use fusenav_kitti::image::read_image;
 use fusenav_kitti::velodyne::read_scan;
+use fusenav_kitti::Scan;
 use fusenav_model::summary::{summarize, ModelSummary};
 use fusenav_model::{FrameInput, FusionNetConfig, NavBatch, NavSample, Variant};
+use image::RgbImage;
 
 pub fn summary(
     variant: Option<String>,
@@ -35,17 +38,39 @@ pub fn summary(
             "unknown variant `{name}`"
         );
     }
-    let mut summaries = Vec::new();
-    for v in Variant::ALL
+    let variants: Vec<Variant> = Variant::ALL
         .into_iter()
         .filter(|v| variant.as_deref().is_none_or(|n| n == v.name()))
-    {
+        .collect();
+    let summaries = summarize_variants(&variants, &image, &scan, &projection, repeats, device)?;
+    for (_, section, _) in &summaries {
+        println!("{section}");
+    }
+    if let Some(out) = out {
+        write_report(&summaries, out)?;
+        println!("report: {}", out.join("memory.md").display());
+    }
+    Ok(())
+}
+
+/// Each variant's summary of one streaming step on the frame given by its
+/// sensors, with the Markdown section that shows it.
+pub fn summarize_variants(
+    variants: &[Variant],
+    image: &RgbImage,
+    scan: &Scan,
+    projection: &Projection,
+    repeats: usize,
+    device: &Device,
+) -> anyhow::Result<Vec<(Variant, String, ModelSummary)>> {
+    let mut summaries = Vec::new();
+    for &v in variants {
         let config = FusionNetConfig::variant(v);
         let started = std::time::Instant::now();
         let frame = FrameInput::from_sensors(
-            Some(&image),
-            Some(&scan),
-            &projection,
+            Some(image),
+            Some(scan),
+            projection,
             &config.points.preprocess_config(),
         )?;
         let prepare_ms = started.elapsed().as_secs_f64() * 1e3;
@@ -67,21 +92,18 @@ pub fn summary(
             v.name(),
             table.to_markdown()
         );
-        println!("{section}");
         summaries.push((v, section, table));
     }
-    if let Some(out) = out {
-        write_report(&summaries, out)?;
-    }
-    Ok(())
+    Ok(summaries)
 }
 
 /// `memory.md`, `memory.json` and `memory.png` (the peak bytes of the full
 /// model's modules, or of the one variant summarised) in `out`.
-fn write_report(summaries: &[(Variant, String, ModelSummary)], out: &Path) -> anyhow::Result<()> {
-    let mut md = String::from(
-        "# Memory and time by module (batch 1, one streaming step, real KITTI frame)\n\n",
-    );
+pub fn write_report(
+    summaries: &[(Variant, String, ModelSummary)],
+    out: &Path,
+) -> anyhow::Result<()> {
+    let mut md = String::from("# Memory and time by module (batch 1, one streaming step)\n\n");
     for (_, section, _) in summaries {
         let _ = writeln!(md, "{section}");
     }
@@ -109,6 +131,5 @@ fn write_report(summaries: &[(Variant, String, ModelSummary)], out: &Path) -> an
         let path = out.join("memory.png");
         fusenav_kitti::image::write_png(&path, &chart)?;
     }
-    println!("report: {}", out.join("memory.md").display());
     Ok(())
 }
