@@ -82,7 +82,9 @@ enum Command {
         /// train peers with the same budget.
         #[arg(long)]
         max_epochs: Option<usize>,
-        /// cpu (burn's flex backend), or wgpu / cuda when built with that feature.
+        /// cpu (burn's flex backend), or wgpu[:N] / cuda[:N] when built with
+        /// that feature; a comma-separated list (cuda:0,cuda:1) trains data
+        /// parallel, each device taking a share of every batch.
         #[arg(long, default_value = "cpu")]
         device: String,
     },
@@ -218,7 +220,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             run,
             resume,
             max_epochs,
-            device: commands::device(&device)?,
+            devices: device
+                .split(',')
+                .map(|name| commands::device(name.trim()))
+                .collect::<anyhow::Result<_>>()?,
         }),
         Command::Eval {
             models,

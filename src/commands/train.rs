@@ -11,7 +11,8 @@ pub struct TrainArgs {
     pub run: Option<PathBuf>,
     pub resume: bool,
     pub max_epochs: Option<usize>,
-    pub device: Device,
+    /// The first trains; each further one takes a share of every batch.
+    pub devices: Vec<Device>,
 }
 
 /// `runs/<config file stem>` unless given.
@@ -33,7 +34,8 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     let options = TrainOptions {
         run_dir: run_dir(&args.config, args.run),
         resume: args.resume,
-        device: args.device,
+        device: args.devices.first().cloned().unwrap_or_else(Device::flex),
+        replicas: args.devices.iter().skip(1).cloned().collect(),
         stop_after_steps: None,
     };
     let bar = ProgressBar::new(0).with_style(

@@ -5,6 +5,7 @@
 
 use std::path::Path;
 
+use burn::optim::{GradientsAccumulator, GradientsParams};
 use burn::prelude::*;
 use fusenav_model::checkpoint;
 use fusenav_model::{
@@ -130,6 +131,53 @@ impl Network {
         match self {
             Network::Fusion { model, .. } => model.num_params(),
             Network::Transfuser { model, .. } => model.num_params(),
+        }
+    }
+
+    /// The gradients of `loss` (a function of this network's outputs) by parameter.
+    pub fn gradients(&self, loss: Tensor<1>) -> GradientsParams {
+        let grads = loss.backward();
+        match self {
+            Network::Fusion { model, .. } => GradientsParams::from_grads(grads, model),
+            Network::Transfuser { model, .. } => GradientsParams::from_grads(grads, model),
+        }
+    }
+
+    /// A replica on `device` (autodiff kept), for data-parallel training.
+    pub fn fork(&self, device: &Device) -> Self {
+        match self {
+            Network::Fusion {
+                model,
+                config,
+                variant,
+            } => Network::Fusion {
+                model: model.clone().fork(device),
+                config: config.clone(),
+                variant: *variant,
+            },
+            Network::Transfuser { model, config } => Network::Transfuser {
+                model: model.clone().fork(device),
+                config: config.clone(),
+            },
+        }
+    }
+
+    /// The sum of the replicas' gradients, on `device` (this network's).
+    pub fn sum_gradients(&self, parts: Vec<GradientsParams>, device: &Device) -> GradientsParams {
+        fn sum<M: Module>(
+            model: &M,
+            parts: Vec<GradientsParams>,
+            device: &Device,
+        ) -> GradientsParams {
+            let mut total = GradientsAccumulator::<M>::new();
+            for part in parts {
+                total.accumulate(model, part.to_device(device, model));
+            }
+            total.grads()
+        }
+        match self {
+            Network::Fusion { model, .. } => sum(model, parts, device),
+            Network::Transfuser { model, .. } => sum(model, parts, device),
         }
     }
 

@@ -68,6 +68,11 @@ pub struct TrainOptions {
     pub resume: bool,
     /// The device to train on (autodiff is added here).
     pub device: Device,
+    /// Further devices for data parallelism: each batch is split over
+    /// `device` and these, each runs its share on a replica of the network,
+    /// and the gradients are summed on `device` (batch norm statistics stay
+    /// per device, as in PyTorch's DDP without SyncBatchNorm).
+    pub replicas: Vec<Device>,
     /// Stop after this many optimiser steps of this process, without a
     /// checkpoint of the unfinished epoch: a crash, for tests.
     pub stop_after_steps: Option<usize>,
@@ -225,29 +230,94 @@ fn load_checkpoint(
 }
 
 /// One optimiser step on `network`.
-fn optimise(network: Network, optim: &mut ModuleOptimizer, lr: f64, loss: Tensor<1>) -> Network {
-    let grads = loss.backward();
+fn optimise(
+    network: Network,
+    optim: &mut ModuleOptimizer,
+    lr: f64,
+    grads: GradientsParams,
+) -> Network {
     match network {
         Network::Fusion {
             model,
             config,
             variant,
-        } => {
-            let grads = GradientsParams::from_grads(grads, &model);
-            Network::Fusion {
-                model: optim.step(lr, model, grads),
-                config,
-                variant,
-            }
-        }
-        Network::Transfuser { model, config } => {
-            let grads = GradientsParams::from_grads(grads, &model);
-            Network::Transfuser {
-                model: optim.step(lr, model, grads),
-                config,
-            }
-        }
+        } => Network::Fusion {
+            model: optim.step(lr, model, grads),
+            config,
+            variant,
+        },
+        Network::Transfuser { model, config } => Network::Transfuser {
+            model: optim.step(lr, model, grads),
+            config,
+        },
     }
+}
+
+/// The loss (weighted total, then its parts) of one batch and its gradients
+/// on `device`. With replicas, the batch is split into one share a device,
+/// each share's loss is weighted by its share of the samples, and the
+/// replicas run in threads.
+fn batch_gradients(
+    network: &Network,
+    batch: Vec<Prepared>,
+    device: &Device,
+    replicas: &[Device],
+    weights: &crate::config::LossWeights,
+) -> Result<(f32, [f32; 5], GradientsParams), TrainError> {
+    let size = batch.len();
+    let one = |network: &Network, batch: Vec<Prepared>, device: &Device| {
+        let share = batch.len() as f64 / size as f64;
+        let (inputs, targets) = split(batch);
+        let nav = NavBatch::from_samples(&inputs, device)
+            .map_err(|e| TrainError::Model(e.to_string()))?;
+        let loss = losses(
+            &network.forward(&nav),
+            &TargetTensors::new(&targets, device),
+            weights,
+        );
+        let value = scalar(loss.total.clone()) * share as f32;
+        let parts = loss.parts.map(|p| scalar(p) * share as f32);
+        Ok::<_, TrainError>((value, parts, network.gradients(loss.total * share)))
+    };
+    if replicas.is_empty() {
+        return one(network, batch, device);
+    }
+    let devices: Vec<&Device> = std::iter::once(device).chain(replicas).collect();
+    let per_device = size.div_ceil(devices.len());
+    let mut batch = batch;
+    let mut shares = Vec::new();
+    while !batch.is_empty() {
+        let rest = batch.split_off(per_device.min(batch.len()));
+        shares.push(std::mem::replace(&mut batch, rest));
+    }
+    let results: Vec<Result<_, TrainError>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = shares
+            .into_iter()
+            .zip(&devices)
+            .map(|(share, &d)| {
+                let replica = network.fork(d);
+                scope.spawn(move || one(&replica, share, d))
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join().unwrap_or_else(|_| {
+                    Err(TrainError::Model("a replica's thread panicked".into()))
+                })
+            })
+            .collect()
+    });
+    let mut value = 0.0;
+    let mut parts = [0.0f32; 5];
+    let mut grads = Vec::with_capacity(results.len());
+    for result in results {
+        let (v, p, g) = result?;
+        value += v;
+        parts.iter_mut().zip(p).for_each(|(sum, x)| *sum += x);
+        grads.push(g);
+    }
+    Ok((value, parts, network.sum_gradients(grads, device)))
 }
 
 /// The sample order of an epoch: a shuffle seeded by the run seed and the epoch.
@@ -268,6 +338,11 @@ pub fn train(
 ) -> Result<TrainReport, TrainError> {
     let recipe = &config.recipe;
     let device = options.device.clone().autodiff();
+    let replicas: Vec<Device> = options
+        .replicas
+        .iter()
+        .map(|d| d.clone().autodiff())
+        .collect();
     device.seed(recipe.seed);
     std::fs::create_dir_all(&options.run_dir).map_err(io(&options.run_dir))?;
     let config_path = options.run_dir.join("config.toml");
@@ -330,7 +405,9 @@ pub fn train(
         }
         // Dropout and the like draw from the device's generator: seeding it
         // per epoch makes a resumed epoch draw what the original drew.
-        device.seed(recipe.seed.wrapping_add(epoch as u64 + 1));
+        for (i, d) in std::iter::once(&device).chain(&replicas).enumerate() {
+            d.seed(recipe.seed.wrapping_add(epoch as u64 + 1) ^ ((i as u64) << 48));
+        }
         let epoch_started = Instant::now();
         let order = epoch_order(
             train_set.len(),
@@ -380,16 +457,8 @@ pub fn train(
             }
             let step_started = Instant::now();
             let size = batch.len();
-            let (inputs, targets) = split(batch);
-            let nav = NavBatch::from_samples(&inputs, &device)
-                .map_err(|e| TrainError::Model(e.to_string()))?;
-            let output = network.forward(&nav);
-            let loss = losses(
-                &output,
-                &TargetTensors::new(&targets, &device),
-                &config.loss,
-            );
-            let value = scalar(loss.total.clone());
+            let (value, parts, grads) =
+                batch_gradients(&network, batch, &device, &replicas, &config.loss)?;
             if !value.is_finite() {
                 return Err(TrainError::NonFinite {
                     step: state.global_step,
@@ -406,10 +475,10 @@ pub fn train(
                 recipe.warmup_steps,
             );
             sums[0] += f64::from(value) * size as f64;
-            for (sum, part) in sums[1..].iter_mut().zip(loss.parts) {
-                *sum += f64::from(scalar(part)) * size as f64;
+            for (sum, part) in sums[1..].iter_mut().zip(parts) {
+                *sum += f64::from(part) * size as f64;
             }
-            network = optimise(network, &mut optim, lr, loss.total);
+            network = optimise(network, &mut optim, lr, grads);
             seen += size;
             step_in_epoch += 1;
             state.global_step += 1;

@@ -21,6 +21,7 @@ fn options(
         run_dir: run_dir.to_path_buf(),
         resume,
         device: Device::flex(),
+        replicas: Vec::new(),
         stop_after_steps,
     }
 }
@@ -106,4 +107,38 @@ fn a_non_finite_loss_stops_the_run_and_keeps_the_last_checkpoint() {
         before,
         "the last good checkpoint is untouched"
     );
+}
+
+#[test]
+fn data_parallel_training_splits_each_batch_over_the_devices() {
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    common::tiny_dataset(&data);
+    let config = common::tiny_config(&data);
+    let single = train(
+        &config,
+        &options(&dir.path().join("one"), false, None),
+        &mut |_| {},
+    )
+    .unwrap();
+    // Two replicas of the flex device: the split, the threads and the
+    // gradient sum run as they would on two GPUs.
+    let two = TrainOptions {
+        replicas: vec![Device::flex()],
+        ..options(&dir.path().join("two"), false, None)
+    };
+    let parallel = train(&config, &two, &mut |_| {}).unwrap();
+    let (a, b) = (&single.history, &parallel.history);
+    assert_eq!(a.len(), b.len());
+    assert_eq!(a[0].steps, b[0].steps, "the same optimiser steps");
+    assert!(b[1].train_loss < b[0].train_loss, "the loss falls: {b:?}");
+    // Batch norm sees each device's share alone, so the curves are close, not equal.
+    for (x, y) in a.iter().zip(b) {
+        assert!(
+            (x.train_loss - y.train_loss).abs() < 0.25 * x.train_loss,
+            "{x:?} {y:?}"
+        );
+    }
+    Network::load(&dir.path().join("two/checkpoints/best"), &Device::flex()).unwrap();
 }
