@@ -10,15 +10,13 @@ use std::path::Path;
 use anyhow::Context;
 use fusenav_eval::bev_colours::range_colour;
 use fusenav_eval::draw::{GROUND_Z_M, PREDICTED, TRUTH};
-use fusenav_kitti::sequence::Sequence;
 use fusenav_runtime::FrameOutput;
 use image::{Rgb, RgbImage};
 
-use super::video::Scenes;
+use super::video::Scene;
 
-pub struct Recording<'a> {
+pub struct Recording {
     stream: rerun::RecordingStream,
-    scenes: Scenes<'a>,
 }
 
 fn colour(c: Rgb<u8>) -> rerun::Color {
@@ -32,23 +30,16 @@ fn image(picture: &RgbImage) -> rerun::Image {
     )
 }
 
-impl<'a> Recording<'a> {
-    pub fn new(
-        path: &Path,
-        sequence: &'a Sequence,
-        default_goal: [f32; 2],
-    ) -> anyhow::Result<Self> {
+impl Recording {
+    pub fn new(path: &Path) -> anyhow::Result<Self> {
         let stream = rerun::RecordingStreamBuilder::new("fusenav")
             .save(path)
             .with_context(|| format!("creating the Rerun recording {}", path.display()))?;
-        Ok(Self {
-            stream,
-            scenes: Scenes::new(sequence, default_goal),
-        })
+        Ok(Self { stream })
     }
 
-    pub fn frame(&mut self, output: &FrameOutput) -> anyhow::Result<()> {
-        let scene = self.scenes.scene(output);
+    /// Logs `output`'s frame, whose scene is `scene`.
+    pub fn frame(&mut self, output: &FrameOutput, scene: &Scene) -> anyhow::Result<()> {
         let rec = &self.stream;
         rec.set_time_sequence("frame", output.index as i64);
         rec.set_duration_secs("time", output.stamp_secs);

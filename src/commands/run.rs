@@ -17,7 +17,7 @@ use fusenav_runtime::{run, Decision, Policy, Preprocess, RunOptions};
 use fusenav_train::predictor::predictions;
 use fusenav_train::Network;
 
-use super::video::Video;
+use super::video::{Scenes, Video};
 
 /// The goal the planner gives when the sequence has no poses: 30 m straight ahead.
 const DEFAULT_GOAL: [f32; 2] = [30.0, 0.0];
@@ -173,23 +173,25 @@ pub fn run_sequence(
         std::fs::File::create(&partial)
             .with_context(|| format!("creating {}", partial.display()))?,
     );
-    let mut video = video
-        .map(|dir| Video::new(dir, &sequence, DEFAULT_GOAL))
-        .transpose()?;
+    let mut video = video.map(Video::new).transpose()?;
     #[cfg(feature = "rerun")]
-    let mut recording = rrd
-        .map(|path| super::recording::Recording::new(path, &sequence, DEFAULT_GOAL))
-        .transpose()?;
+    let mut recording = rrd.map(super::recording::Recording::new).transpose()?;
+    // Each frame is re-read once for all the visual outputs asked for.
+    let scenes = (video.is_some() || rrd.is_some()).then(|| Scenes::new(&sequence, DEFAULT_GOAL));
     let summary = run(&sequence, &mut prep, &mut policy, options, &mut |frame| {
         for fault in &frame.faults {
             eprintln!("warning: {fault}");
         }
-        if let Some(video) = &mut video {
-            video.frame(frame).map_err(std::io::Error::other)?;
-        }
-        #[cfg(feature = "rerun")]
-        if let Some(recording) = &mut recording {
-            recording.frame(frame).map_err(std::io::Error::other)?;
+        if let Some(scene) = scenes.as_ref().map(|s| s.scene(frame)) {
+            if let Some(video) = &mut video {
+                video.frame(frame, &scene).map_err(std::io::Error::other)?;
+            }
+            #[cfg(feature = "rerun")]
+            if let Some(recording) = &mut recording {
+                recording
+                    .frame(frame, &scene)
+                    .map_err(std::io::Error::other)?;
+            }
         }
         serde_json::to_writer(&mut lines, frame).map_err(std::io::Error::other)?;
         lines.write_all(b"\n")

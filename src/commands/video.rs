@@ -98,25 +98,22 @@ impl Scene {
 /// A decided frame's time (s), reliability and fusion weights (camera, LiDAR).
 type Shares = (f64, [f32; 2], [f32; 2]);
 
-pub struct Video<'a> {
+pub struct Video {
     dir: PathBuf,
-    scenes: Scenes<'a>,
     history: Vec<Shares>,
 }
 
-impl<'a> Video<'a> {
-    pub fn new(dir: &Path, sequence: &'a Sequence, default_goal: [f32; 2]) -> anyhow::Result<Self> {
+impl Video {
+    pub fn new(dir: &Path) -> anyhow::Result<Self> {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         Ok(Self {
             dir: dir.to_path_buf(),
-            scenes: Scenes::new(sequence, default_goal),
             history: Vec::new(),
         })
     }
 
-    /// Writes `NNNNNN.png` for `output`'s frame.
-    pub fn frame(&mut self, output: &FrameOutput) -> anyhow::Result<()> {
-        let scene = self.scenes.scene(output);
+    /// Writes `NNNNNN.png` for `output`'s frame, whose scene is `scene`.
+    pub fn frame(&mut self, output: &FrameOutput, scene: &Scene) -> anyhow::Result<()> {
         let decision = output.decision.as_ref();
         if let Some(d) = decision {
             self.history

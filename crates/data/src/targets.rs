@@ -46,6 +46,20 @@ impl Command {
         Self::ALL.get(i).copied()
     }
 
+    /// The command of a drive of `distance_m` with a heading change of
+    /// `heading_deg` over the command horizon (SPEC 3).
+    pub fn of_drive(distance_m: f64, heading_deg: f64) -> Self {
+        if distance_m < STOP_DISTANCE_M {
+            Command::Stop
+        } else if heading_deg > TURN_THRESHOLD_DEG {
+            Command::Left
+        } else if heading_deg < -TURN_THRESHOLD_DEG {
+            Command::Right
+        } else {
+            Command::Straight
+        }
+    }
+
     /// The command seen in a mirror.
     pub fn mirrored(self) -> Self {
         match self {
@@ -88,15 +102,7 @@ pub fn targets_at(ego_poses: &[Pose], t: usize) -> Option<Targets> {
     };
     let end = t + COMMAND_HORIZON;
     let heading_change = yaw(&relative(here, &ego_poses[end])).to_degrees();
-    let command = if travelled(t, end) < STOP_DISTANCE_M {
-        Command::Stop
-    } else if heading_change > TURN_THRESHOLD_DEG {
-        Command::Left
-    } else if heading_change < -TURN_THRESHOLD_DEG {
-        Command::Right
-    } else {
-        Command::Straight
-    };
+    let command = Command::of_drive(travelled(t, end), heading_change);
 
     let relative_pose = relative_pose_vector(&relative(&ego_poses[t - 1], here));
 

@@ -9,8 +9,7 @@
 use fusenav_core::route::{arc_positions, curvature_to};
 use fusenav_core::se3::repeated_positions;
 use fusenav_data::targets::{
-    pose_from_relative_vector, relative_pose_vector, COMMAND_HORIZON, STOP_DISTANCE_M,
-    TURN_THRESHOLD_DEG, WAYPOINTS, WAYPOINT_STRIDE,
+    pose_from_relative_vector, relative_pose_vector, COMMAND_HORIZON, WAYPOINTS, WAYPOINT_STRIDE,
 };
 use fusenav_data::{Command, SampleData};
 
@@ -20,20 +19,6 @@ use crate::predictor::{Prediction, Predictor};
 pub enum Baseline {
     ConstantVelocity,
     GoalArc,
-}
-
-/// The command SPEC 3 would give a drive of `distance_m` and `heading_deg`
-/// over the command horizon.
-fn command_of(distance_m: f64, heading_deg: f64) -> Command {
-    if distance_m < STOP_DISTANCE_M {
-        Command::Stop
-    } else if heading_deg > TURN_THRESHOLD_DEG {
-        Command::Left
-    } else if heading_deg < -TURN_THRESHOLD_DEG {
-        Command::Right
-    } else {
-        Command::Straight
-    }
 }
 
 impl Baseline {
@@ -79,7 +64,7 @@ impl Baseline {
         };
         Prediction {
             waypoints: std::array::from_fn(|k| positions[k]),
-            command: command_of(speed * horizon, heading_deg).index(),
+            command: Command::of_drive(speed * horizon, heading_deg).index(),
             relative_pose: relative_pose_vector(&pose_from_relative_vector(&before)),
             bev: None,
             reliability: None,

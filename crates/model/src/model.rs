@@ -77,9 +77,12 @@ impl FusionNet {
     /// # Shapes
     /// `F` frames -> [`FusedFrame`] of `F` frames
     pub fn encode(&self, frames: &FrameTensors) -> FusedFrame {
-        let image = self.encode_image(frames);
-        let points = self.encode_points(frames);
-        self.fusion.forward(image.as_ref(), points.as_ref(), frames)
+        encode_with(
+            self.image.as_ref(),
+            self.points.as_ref(),
+            &self.fusion,
+            frames,
+        )
     }
 
     /// [`FusionNet::encode`] without recording gradients (layers keep their
@@ -87,15 +90,10 @@ impl FusionNet {
     /// initialises burn's lazy parameters, which `no_grad` on a clone would
     /// otherwise switch off in the original too.
     fn encode_without_grad(&self, frames: &FrameTensors) -> FusedFrame {
-        let image = self
-            .image
-            .clone()
-            .map(|b| b.no_grad().forward(frames.images.clone()));
-        let points = self.points.clone().map(|b| b.no_grad().forward(frames));
-        self.fusion
-            .clone()
-            .no_grad()
-            .forward(image.as_ref(), points.as_ref(), frames)
+        let image = self.image.clone().map(Module::no_grad);
+        let points = self.points.clone().map(Module::no_grad);
+        let fusion = self.fusion.clone().no_grad();
+        encode_with(image.as_ref(), points.as_ref(), &fusion, frames)
     }
 
     /// The batched form: predictions for the last frame of each sample, from
@@ -178,6 +176,18 @@ impl FusionNet {
             StreamState { temporal },
         )
     }
+}
+
+/// Both branches and the fusion of `frames`.
+fn encode_with(
+    image: Option<&ImageBranch>,
+    points: Option<&PointBranch>,
+    fusion: &CrossModalFusion,
+    frames: &FrameTensors,
+) -> FusedFrame {
+    let image = image.map(|b| b.forward(frames.images.clone()));
+    let points = points.map(|b| b.forward(frames));
+    fusion.forward(image.as_ref(), points.as_ref(), frames)
 }
 
 impl NavModel for FusionNet {
