@@ -12,7 +12,7 @@ use fusenav_data::FrameData;
 use fusenav_kitti::times::TimeCheck;
 use fusenav_model::batch::PriorTensors;
 use fusenav_model::{FrameInput, FrameTensors, NavBatch, NavSample, StreamState};
-use fusenav_points::{register, PreprocessConfig, RegistrationTarget};
+use fusenav_points::{register, DownsampledScan, PreprocessConfig, RegistrationTarget};
 use fusenav_runtime::{run, Decision, Policy, Preprocess, RunOptions};
 use fusenav_train::predictor::predictions;
 use fusenav_train::Network;
@@ -28,6 +28,9 @@ struct NetworkInput {
     goals: Option<Vec<[f32; 2]>>,
     /// The last scan seen, downsampled for registration, and its frame.
     previous: Option<(usize, RegistrationTarget)>,
+    /// The last registered motion of one frame: the next registration's
+    /// first guess (KISS-ICP's constant-velocity model).
+    velocity: Pose,
 }
 
 /// What the policy reads of a frame: the network input, the goal and the
@@ -40,14 +43,16 @@ impl NetworkInput {
     fn motion_prior(&mut self, frame: &FrameData) -> Option<[f32; 6]> {
         let config = &self.preprocess.registration;
         let scan = frame.scan.present()?;
-        let previous = self
-            .previous
-            .replace((frame.index, RegistrationTarget::new(&scan.points, config)));
-        let (index, mut target) = previous?;
+        let DownsampledScan {
+            target: current,
+            source,
+        } = DownsampledScan::new(&scan.points, config);
+        let (index, mut target) = self.previous.replace((frame.index, current))?;
         let gap = frame.index.checked_sub(index).filter(|&g| g > 0)?;
-        let motion = register(&mut target, &scan.points, Pose::identity(), config)?.motion;
-        let per_frame = se3::exp(&(se3::log(&motion) / gap as f64));
-        Some(se3::relative_pose_vector(&per_frame))
+        let guess = se3::exp(&(se3::log(&self.velocity) * gap as f64));
+        let motion = register(&mut target, &source, guess, config)?.motion;
+        self.velocity = se3::exp(&(se3::log(&motion) / gap as f64));
+        Some(se3::relative_pose_vector(&self.velocity))
     }
 }
 
@@ -160,6 +165,7 @@ pub fn run_sequence(
         preprocess: network.preprocess_config(),
         goals,
         previous: None,
+        velocity: Pose::identity(),
     };
     let mut policy = StreamingNetwork {
         network,

@@ -14,4 +14,6 @@ pub enum ModelError {
     Checkpoint { path: PathBuf, reason: String },
     #[error("{0}")]
     Config(String),
+    #[error("resizing the image: {0}")]
+    Image(String),
 }

@@ -6,8 +6,8 @@ use fusenav_core::Pose;
 use fusenav_kitti::fixtures::kitti_fixtures;
 use fusenav_kitti::velodyne::read_scan;
 use fusenav_points::{
-    crop, farthest_point_sampling, preprocess, register, sampler, ImageQuality, PreprocessConfig,
-    RegistrationConfig, RegistrationTarget, SamplingMode,
+    crop, farthest_point_sampling, preprocess, register, sampler, DownsampledScan, ImageQuality,
+    PreprocessConfig, RegistrationConfig, SamplingMode,
 };
 
 fn bench(c: &mut Criterion) {
@@ -61,12 +61,22 @@ fn bench(c: &mut Criterion) {
         .join("raw/2011_09_26/2011_09_26_drive_unknown_sync/velodyne_points/data/0000000001.bin");
     if let Ok(next) = read_scan(&next) {
         let registration = RegistrationConfig::default();
-        c.bench_function("register consecutive scans (target, normals, ICP)", |b| {
-            b.iter(|| {
-                let mut target = RegistrationTarget::new(&scan.points, &registration);
-                register(&mut target, &next.points, Pose::identity(), &registration)
-            })
-        });
+        // As the runtime does it: each scan is downsampled once, as the
+        // source now and the target next frame.
+        c.bench_function(
+            "downsample a scan for registration (both voxel sizes)",
+            |b| b.iter(|| DownsampledScan::new(&next.points, &registration)),
+        );
+        let source = DownsampledScan::new(&next.points, &registration).source;
+        c.bench_function(
+            "register consecutive scans (downsampling, normals, ICP)",
+            |b| {
+                b.iter(|| {
+                    let mut target = DownsampledScan::new(&scan.points, &registration).target;
+                    register(&mut target, &source, Pose::identity(), &registration)
+                })
+            },
+        );
     }
     let image = fusenav_kitti::image::read_image(
         &root.join("raw/2011_09_26/2011_09_26_drive_unknown_sync/image_02/data/0000000000.png"),

@@ -27,5 +27,7 @@ pub use pipeline::{
     crop, preprocess, LevelConfig, PreparedLevel, PreparedPoints, PreprocessConfig, POINT_FEATURES,
 };
 pub use quality::{ImageQuality, LidarQuality, IMAGE_QUALITY_FEATURES, LIDAR_QUALITY_FEATURES};
-pub use registration::{register, Registration, RegistrationConfig, RegistrationTarget};
+pub use registration::{
+    register, register_scans, DownsampledScan, Registration, RegistrationConfig, RegistrationTarget,
+};
 pub use sampler::{SamplerConfig, SamplingMode};

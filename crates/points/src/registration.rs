@@ -68,7 +68,8 @@ pub struct Registration {
 /// Neighbours that fit the local plane of a target point.
 const NORMAL_NEIGHBOURS: NonZeroUsize = NonZeroUsize::new(8).expect("non-zero");
 
-/// The previous scan, downsampled and indexed for nearest-neighbour queries;
+/// The previous scan, downsampled and indexed for nearest-neighbour queries
+/// (built by [`DownsampledScan::new`]);
 /// the normal of a point is fitted when a correspondence first needs it.
 pub struct RegistrationTarget {
     points: Vec<Xyz>,
@@ -77,8 +78,7 @@ pub struct RegistrationTarget {
 }
 
 impl RegistrationTarget {
-    pub fn new(scan: &[VeloPoint], config: &RegistrationConfig) -> Self {
-        let points = voxel_downsample(scan, config, config.target_voxel_m);
+    fn from_points(points: Vec<Xyz>) -> Self {
         let tree = ImmutableKdTree::new_from_slice(&points);
         let normals = vec![None; points.len()];
         Self {
@@ -132,29 +132,125 @@ impl RegistrationTarget {
     }
 }
 
-/// The first point of each occupied voxel, within the configured ranges.
-fn voxel_downsample(scan: &[VeloPoint], config: &RegistrationConfig, voxel_m: f32) -> Vec<Xyz> {
-    let inverse = 1.0 / voxel_m;
-    let mut seen = FxHashSet::default();
-    scan.iter()
-        .filter(|p| {
-            p.is_finite() && (config.min_range_m..=config.max_range_m).contains(&p.range_m())
-        })
-        .map(VeloPoint::xyz)
-        .filter(|p| seen.insert(p.map(|c| (c * inverse).floor() as i32)))
-        .collect()
+/// The voxels seen so far: a bit each of the cube the range crop leaves
+/// (the default 40 m at 1 m: 2^19 bits, 64 KB) or, for a cube of more than
+/// 2^24 voxels, a hash set. The bits cost a third of the hash set's time.
+enum VoxelSet {
+    Dense {
+        bits: Vec<u64>,
+        side: usize,
+        /// Voxels from the cube's corner to the origin.
+        offset: f32,
+        inverse: f32,
+    },
+    Sparse {
+        seen: FxHashSet<[i32; 3]>,
+        inverse: f32,
+    },
 }
 
-/// Registers `scan` onto `target` from the `initial` guess of the motion.
-/// None when either cloud is too sparse or too few points match at the end
-/// (a missing, blinded or unrelated scan).
+impl VoxelSet {
+    const MAX_DENSE_VOXELS: f32 = (1u32 << 24) as f32;
+
+    fn new(voxel_m: f32, max_range_m: f32, capacity: usize) -> Self {
+        let inverse = 1.0 / voxel_m;
+        let offset = (max_range_m * inverse).ceil() + 1.0;
+        let side = 2 * offset as usize + 1;
+        if (side as f32).powi(3) <= Self::MAX_DENSE_VOXELS {
+            Self::Dense {
+                bits: vec![0; (side * side * side).div_ceil(64)],
+                side,
+                offset,
+                inverse,
+            }
+        } else {
+            Self::Sparse {
+                seen: FxHashSet::with_capacity_and_hasher(capacity, Default::default()),
+                inverse,
+            }
+        }
+    }
+
+    /// True when the voxel of `p` (a point within the range crop) is new.
+    fn insert(&mut self, p: &Xyz) -> bool {
+        match self {
+            Self::Dense {
+                bits,
+                side,
+                offset,
+                inverse,
+            } => {
+                // Shifted to positive, truncation is the floor of the hash
+                // key below: both sets keep the same voxels.
+                let [x, y, z] = p.map(|c| ((c * *inverse + *offset) as usize).min(*side - 1));
+                let index = (x * *side + y) * *side + z;
+                let (word, bit) = (index / 64, 1u64 << (index % 64));
+                let new = bits[word] & bit == 0;
+                bits[word] |= bit;
+                new
+            }
+            Self::Sparse { seen, inverse } => seen.insert(p.map(|c| (c * *inverse).floor() as i32)),
+        }
+    }
+}
+
+/// One scan downsampled, in one pass, for both of its roles in scan-to-scan
+/// registration: the source of its own (coarser, as in KISS-ICP) and the
+/// target of the next.
+pub struct DownsampledScan {
+    pub target: RegistrationTarget,
+    pub source: Vec<Xyz>,
+}
+
+impl DownsampledScan {
+    /// The first point of each occupied voxel, within the configured ranges.
+    pub fn new(scan: &[VeloPoint], config: &RegistrationConfig) -> Self {
+        let (near2, far2) = (config.min_range_m.powi(2), config.max_range_m.powi(2));
+        let capacity = scan.len() / 8;
+        let mut target_voxels = VoxelSet::new(config.target_voxel_m, config.max_range_m, capacity);
+        let mut source_voxels = VoxelSet::new(config.source_voxel_m, config.max_range_m, capacity);
+        let (mut target, mut source) = (Vec::new(), Vec::new());
+        for p in scan {
+            let p = p.xyz();
+            // NaN fails the comparison: non-finite points are dropped here.
+            if !(near2..=far2).contains(&(p[0] * p[0] + p[1] * p[1] + p[2] * p[2])) {
+                continue;
+            }
+            if target_voxels.insert(&p) {
+                target.push(p);
+            }
+            if source_voxels.insert(&p) {
+                source.push(p);
+            }
+        }
+        Self {
+            target: RegistrationTarget::from_points(target),
+            source,
+        }
+    }
+}
+
+/// Registers `current` onto `previous` from no motion.
+pub fn register_scans(
+    previous: &[VeloPoint],
+    current: &[VeloPoint],
+    config: &RegistrationConfig,
+) -> Option<Registration> {
+    let source = DownsampledScan::new(current, config).source;
+    let mut target = DownsampledScan::new(previous, config).target;
+    register(&mut target, &source, Pose::identity(), config)
+}
+
+/// Registers the `source` points ([`DownsampledScan::source`]) onto
+/// `target` from the `initial` guess of the motion. None when either cloud
+/// is too sparse or too few points match at the end (a missing, blinded or
+/// unrelated scan).
 pub fn register(
     target: &mut RegistrationTarget,
-    scan: &[VeloPoint],
+    source: &[Xyz],
     initial: Pose,
     config: &RegistrationConfig,
 ) -> Option<Registration> {
-    let source = voxel_downsample(scan, config, config.source_voxel_m);
     if source.len() < config.min_inliers || target.len() < config.min_inliers {
         return None;
     }
@@ -162,16 +258,20 @@ pub fn register(
     let mut threshold = config.max_correspondence_m;
     let mut last = (0, f32::INFINITY);
     for _ in 0..config.max_iterations {
-        let step = gauss_newton_step(target, &source, &motion, threshold);
+        let step = gauss_newton_step(target, source, &motion, threshold);
         last = (step.inliers, step.rmse_m);
         if step.inliers < 6 {
             return None;
         }
         motion = se3::exp(&step.update) * motion;
-        let converged = step.update.fixed_rows::<3>(0).norm() < 1e-3
-            && step.update.fixed_rows::<3>(3).norm() < 1e-4;
+        // The wider thresholds only bring the estimate into the final one's
+        // reach: a centimetre is close enough there.
+        let last_threshold = threshold <= config.min_correspondence_m;
+        let tolerance = if last_threshold { 1.0 } else { 10.0 };
+        let converged = step.update.fixed_rows::<3>(0).norm() < 1e-3 * tolerance
+            && step.update.fixed_rows::<3>(3).norm() < 1e-4 * tolerance;
         if converged {
-            if threshold <= config.min_correspondence_m {
+            if last_threshold {
                 break;
             }
             threshold = (threshold * 0.5).max(config.min_correspondence_m);
@@ -325,8 +425,7 @@ mod tests {
         );
         // The current scan sees the same world from `motion`: p_curr = dT^-1 p_prev.
         let current = moved(&previous, &motion.inverse());
-        let mut target = RegistrationTarget::new(&previous, &config);
-        let found = register(&mut target, &current, Pose::identity(), &config).expect("registers");
+        let found = register_scans(&previous, &current, &config).expect("registers");
         let error = found.motion.inverse() * motion;
         assert!(error.translation.vector.norm() < 0.02, "{error:?}");
         assert!(error.rotation.angle() < 1e-3, "{error:?}");
@@ -334,11 +433,38 @@ mod tests {
     }
 
     #[test]
+    fn the_dense_and_the_hashed_voxel_sets_keep_the_same_voxels() {
+        let mut dense = VoxelSet::new(1.0, 40.0, 0);
+        assert!(matches!(dense, VoxelSet::Dense { .. }));
+        let mut sparse = VoxelSet::Sparse {
+            seen: FxHashSet::default(),
+            inverse: 1.0,
+        };
+        let points: Vec<Xyz> = scene()
+            .iter()
+            .map(VeloPoint::xyz)
+            .chain([
+                [-0.5, 0.0, 0.0],
+                [-0.4, 0.2, 0.9],
+                [0.0, 0.0, 0.0],
+                [39.9, -39.9, 0.0],
+            ])
+            .collect();
+        let kept = |set: &mut VoxelSet| points.iter().map(|p| set.insert(p)).collect::<Vec<_>>();
+        let (a, b) = (kept(&mut dense), kept(&mut sparse));
+        assert_eq!(a, b);
+        assert!(a.iter().filter(|&&new| new).count() > 100);
+        // The huge cube of a long range at a fine voxel goes to the hash set.
+        assert!(matches!(
+            VoxelSet::new(0.1, 120.0, 0),
+            VoxelSet::Sparse { .. }
+        ));
+    }
+
+    #[test]
     fn an_empty_or_tiny_scan_gives_none() {
         let config = RegistrationConfig::default();
-        let mut target = RegistrationTarget::new(&scene(), &config);
-        assert!(register(&mut target, &[], Pose::identity(), &config).is_none());
-        let mut empty = RegistrationTarget::new(&[], &config);
-        assert!(register(&mut empty, &scene(), Pose::identity(), &config).is_none());
+        assert!(register_scans(&scene(), &[], &config).is_none());
+        assert!(register_scans(&[], &scene(), &config).is_none());
     }
 }

@@ -5,11 +5,10 @@ use fusenav_core::Pose;
 use fusenav_kitti::fixtures::kitti_fixtures;
 use fusenav_kitti::sequence::open_raw_drive;
 use fusenav_kitti::Scan;
-use fusenav_points::{register, RegistrationConfig, RegistrationTarget};
+use fusenav_points::{register_scans, RegistrationConfig};
 
 fn motion(previous: &Scan, current: &Scan, config: &RegistrationConfig) -> Pose {
-    let mut target = RegistrationTarget::new(&previous.points, config);
-    register(&mut target, &current.points, Pose::identity(), config)
+    register_scans(&previous.points, &current.points, config)
         .expect("the scans overlap")
         .motion
 }
