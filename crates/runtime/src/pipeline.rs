@@ -1,8 +1,12 @@
-//! The streaming pipeline: a reader thread (file reads and decoding), a
-//! preprocessing thread, and the policy on the calling thread, joined by
-//! bounded queues so that each stage works on a different frame.
+//! The streaming pipeline: a sensor thread (file reads, decoding and
+//! preprocessing) and the policy on the calling thread, joined by a bounded
+//! queue so that the two work on different frames. Two threads, not three:
+//! on the 2-core target a third busy stage only takes time slices from the
+//! network (measured 2026-12-13 on generated sequence 09: with the reader
+//! and the preprocessing on threads of their own the network's step took
+//! 18-22 ms and the run 45-58 FPS; with them on one, 14-15 ms and 63-71 FPS).
 
-use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::sync::mpsc::{sync_channel, SyncSender, TrySendError};
 use std::time::{Duration, Instant};
 
 use fusenav_core::Pose;
@@ -177,7 +181,16 @@ pub fn read_frame(sequence: &Sequence, index: usize) -> (FrameData, Vec<String>)
     (frame, faults)
 }
 
-fn reader(sequence: &Sequence, options: &RunOptions, out: SyncSender<Option<ReadFrame>>) {
+/// Reads and preprocesses every frame in order and hands it on; in real-time
+/// mode frames wait for their timestamps and one that finds the queue full
+/// is dropped (after its preprocessing, which keeps the motion prior's
+/// previous scan current).
+fn sensors<P: Preprocess>(
+    sequence: &Sequence,
+    prep: &mut P,
+    options: &RunOptions,
+    out: SyncSender<Prepared<P::Input>>,
+) {
     let start = Instant::now();
     let first_stamp = sequence.times.secs.first().copied().unwrap_or(0.0);
     let mut due_secs: f64 = 0.0;
@@ -193,83 +206,43 @@ fn reader(sequence: &Sequence, options: &RunOptions, out: SyncSender<Option<Read
             }
         }
         let started = Instant::now();
-        let (frame, faults) = read_frame(sequence, index);
-        let message = ReadFrame {
-            frame,
-            faults,
-            started,
-            read_ms: ms(started),
-            dropped_before: std::mem::take(&mut dropped),
-        };
-        if options.realtime {
-            match out.try_send(Some(message)) {
-                Ok(()) => {}
-                Err(TrySendError::Full(Some(message))) => {
-                    dropped = message.dropped_before;
-                    dropped.push((index, stamp));
-                }
-                Err(_) => return,
-            }
-        } else if out.send(Some(message)).is_err() {
-            return;
-        }
-    }
-    if !dropped.is_empty() {
-        // Hand the last drops over with the end marker.
-        let message = ReadFrame {
-            frame: FrameData {
-                index: usize::MAX,
-                stamp_secs: 0.0,
-                image: Observation::Missing,
-                scan: Observation::Missing,
-                projection: None,
-            },
-            faults: Vec::new(),
-            started: Instant::now(),
-            read_ms: 0.0,
-            dropped_before: dropped,
-        };
-        let _ = out.send(Some(message));
-    }
-    let _ = out.send(None);
-}
-
-fn preprocessor<P: Preprocess>(
-    prep: &mut P,
-    input: Receiver<Option<ReadFrame>>,
-    out: SyncSender<Prepared<P::Input>>,
-) {
-    while let Ok(Some(mut read)) = input.recv() {
-        if read.frame.index == usize::MAX {
-            let _ = out.send(Prepared::End {
-                dropped_before: read.dropped_before,
-            });
-            return;
-        }
-        let started = Instant::now();
-        let usable = read.frame.image.present().is_some() || read.frame.scan.present().is_some();
-        let prepared = if usable {
-            match prep.prepare(&read.frame) {
-                Ok(input) => Some(input),
-                Err(e) => {
-                    read.faults.push(format!("frame {}: {e}", read.frame.index));
-                    None
-                }
-            }
+        let (frame, mut faults) = read_frame(sequence, index);
+        let read_ms = ms(started);
+        let prepared_at = Instant::now();
+        let usable = frame.image.present().is_some() || frame.scan.present().is_some();
+        let input = if usable {
+            prep.prepare(&frame)
+                .map_err(|e| faults.push(format!("frame {index}: {e}")))
+                .ok()
         } else {
             None
         };
         let message = Prepared::Frame {
-            read: Box::new(read),
-            input: prepared,
-            preprocess_ms: ms(started),
+            read: Box::new(ReadFrame {
+                frame,
+                faults,
+                started,
+                read_ms,
+                dropped_before: std::mem::take(&mut dropped),
+            }),
+            input,
+            preprocess_ms: ms(prepared_at),
         };
-        if out.send(message).is_err() {
+        if options.realtime {
+            match out.try_send(message) {
+                Ok(()) => {}
+                Err(TrySendError::Full(Prepared::Frame { read, .. })) => {
+                    dropped = read.dropped_before;
+                    dropped.push((index, stamp));
+                }
+                Err(_) => return,
+            }
+        } else if out.send(message).is_err() {
             return;
         }
     }
     let _ = out.send(Prepared::End {
-        dropped_before: Vec::new(),
+        dropped_before: dropped,
     });
 }
 
@@ -291,13 +264,10 @@ where
     P: Preprocess,
     Q: Policy<Input = P::Input>,
 {
-    let depth = options.queue_depth.max(1);
-    let (read_tx, read_rx) = sync_channel(depth);
-    let (prep_tx, prep_rx) = sync_channel(depth);
+    let (prep_tx, prep_rx) = sync_channel(options.queue_depth.max(1));
     let started = Instant::now();
     std::thread::scope(|scope| {
-        scope.spawn(|| reader(sequence, options, read_tx));
-        scope.spawn(|| preprocessor(prep, read_rx, prep_tx));
+        scope.spawn(|| sensors(sequence, prep, options, prep_tx));
         let mut driver = Driver::new(sequence, options);
         let result = loop {
             match prep_rx.recv() {
@@ -315,14 +285,10 @@ where
                         .dropped(&dropped_before, sink)
                         .map_err(RunError::Sink);
                 }
-                Err(_) => {
-                    break Err(RunError::Thread(
-                        "the preprocessing thread ended early".into(),
-                    ))
-                }
+                Err(_) => break Err(RunError::Thread("the sensor thread ended early".into())),
             }
         };
-        // Let the other threads end: a dropped receiver unblocks their sends.
+        // Let the sensor thread end: a dropped receiver unblocks its sends.
         drop(prep_rx);
         result.map(|()| driver.finish(started))
     })

@@ -22,7 +22,7 @@ pub struct Decision {
 }
 
 /// Turns a decoded frame into what the policy reads. Runs on the
-/// preprocessing thread, so it must be sendable there.
+/// sensor thread, so it must be sendable there.
 pub trait Preprocess: Send + 'static {
     type Input: Send + 'static;
 
