@@ -1,18 +1,26 @@
 #!/usr/bin/env bash
 # Times the PyTorch twin and fusenav's streaming step (full variant, batch 1,
-# 2 threads each) in the same run, and prints both and their ratio.
+# 2 threads each) in the same run, and prints both and their ratio; then
+# fusenav's end-to-end rate (`fusenav run`: reading, decoding, preprocessing
+# with the registration, the network, the output) against the twin's
+# network alone.
 #
 #   bench/compare.sh            # from anywhere; needs PyTorch for ${PYTHON:-python3}
 #   PYTHON=.venv/bin/python FUSENAV=target/release/fusenav bench/compare.sh
+#   SEQUENCE=data/synth/sequences/09 bench/compare.sh
 #
-# fusenav's figure is the "total (streaming step)" forward time (median of
-# 100 repeats) that `fusenav model summary --variant full` prints.
+# fusenav's network figure is the "total (streaming step)" forward time
+# (median of 100 repeats) that `fusenav model summary --variant full`
+# prints; its end-to-end figure is the FPS `fusenav run` reports for
+# SEQUENCE (default: the real raw fixture drive, 20 frames, 5 of warm-up).
 set -eu
 
 cd "$(dirname "$0")/.."
 python=${PYTHON:-python3}
 fusenav=${FUSENAV:-target/release/fusenav}
 threads=${THREADS:-2}
+sequence=${SEQUENCE:-../shared/kitti/raw/2011_09_26/2011_09_26_drive_unknown_sync}
+warmup=${WARMUP:-5}
 
 if [ ! -x "$fusenav" ]; then
     echo "no $fusenav: build it first (cargo build --release)" >&2
@@ -34,20 +42,38 @@ if [ -z "$fusenav_ms" ]; then
     exit 1
 fi
 
-"$python" - "$torch_json" "$fusenav_ms" <<'EOF'
+echo "== fusenav run $sequence --warmup $warmup"
+run_out=$("$fusenav" run "$sequence" --warmup "$warmup" --out "${TMPDIR:-/tmp}/fusenav-compare" 2>&1)
+printf '%s\n' "$run_out" | tail -n 6
+# "<n> frames: ... ; <fps> FPS (median), <secs> s"
+fusenav_fps=$(printf '%s\n' "$run_out" | sed -n 's/.*; \([0-9.]*\) FPS (median).*/\1/p' | tail -n 1)
+if [ -z "$fusenav_fps" ]; then
+    echo "no FPS in fusenav run's summary" >&2
+    exit 1
+fi
+
+"$python" - "$torch_json" "$fusenav_ms" "$fusenav_fps" <<'EOF'
 import json
 import sys
 
 torch = json.loads(sys.argv[1])
 fusenav_ms = float(sys.argv[2])
+fusenav_fps = float(sys.argv[3])
+torch_fps = 1e3 / torch["torch_ms_median"]
 print("== streaming step, batch 1")
 print(f"fusenav (burn): {fusenav_ms:.2f} ms (median)")
 print(f"PyTorch {torch['torch_version']}: {torch['torch_ms_median']:.2f} ms (median), "
       f"{torch['torch_ms_p90']:.2f} ms (p90)")
 print(f"fusenav / PyTorch: {fusenav_ms / torch['torch_ms_median']:.2f}")
+print("== end to end")
+print(f"fusenav run: {fusenav_fps:.1f} FPS; the PyTorch twin's network alone: {torch_fps:.1f} FPS; "
+      f"ratio {fusenav_fps / torch_fps:.2f}")
 print(json.dumps({
     "fusenav_ms_median": fusenav_ms,
     **torch,
     "ratio_fusenav_over_torch": round(fusenav_ms / torch["torch_ms_median"], 3),
+    "fusenav_end_to_end_fps": fusenav_fps,
+    "torch_network_fps": round(torch_fps, 1),
+    "ratio_end_to_end_fps_over_torch_network_fps": round(fusenav_fps / torch_fps, 3),
 }))
 EOF

@@ -147,6 +147,10 @@ enum Command {
         /// Frames left out of the FPS and latency statistics.
         #[arg(long, default_value_t = 20)]
         warmup: usize,
+        /// Threads of the network's step (default: one per core less the
+        /// sensor thread's, at least 1).
+        #[arg(long)]
+        network_threads: Option<usize>,
     },
     /// Convert a raw drive (DATE/DATE_drive_XXXX_sync) to the odometry layout.
     Convert {
@@ -267,12 +271,15 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             video,
             rrd,
             warmup,
+            network_threads,
         } => {
             let out = out.unwrap_or_else(|| commands::run::default_out(&path));
+            let defaults = fusenav_runtime::RunOptions::default();
             let options = fusenav_runtime::RunOptions {
                 realtime,
                 warmup_frames: warmup,
-                ..fusenav_runtime::RunOptions::default()
+                network_threads: network_threads.unwrap_or(defaults.network_threads),
+                ..defaults
             };
             commands::run::run_sequence(
                 &path,

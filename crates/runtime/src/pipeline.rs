@@ -31,6 +31,11 @@ pub struct RunOptions {
     /// Frames of history the policy's temporal module wants (to report a
     /// sequence shorter than one window).
     pub history: usize,
+    /// Threads of the policy's step (its rayon pool): by default one per
+    /// core less the sensor thread's, so 1 on 2 cores. There the network
+    /// on one worker ran the fixture drive at 72-74 FPS, on two at 62-74:
+    /// the second thread mostly waits and wakes (measured 2026-12-13).
+    pub network_threads: usize,
 }
 
 impl Default for RunOptions {
@@ -40,6 +45,8 @@ impl Default for RunOptions {
             queue_depth: 2,
             warmup_frames: 20,
             history: 4,
+            network_threads: std::thread::available_parallelism()
+                .map_or(1, |n| n.get().saturating_sub(1).max(1)),
         }
     }
 }
@@ -131,6 +138,8 @@ pub enum RunError {
     Sink(#[from] std::io::Error),
     #[error("a pipeline thread stopped: {0}")]
     Thread(String),
+    #[error("starting the network's threads: {0}")]
+    Pool(#[from] rayon::ThreadPoolBuildError),
 }
 
 fn ms(since: Instant) -> f64 {
@@ -262,8 +271,12 @@ pub fn run<P, Q>(
 ) -> Result<RunSummary, RunError>
 where
     P: Preprocess,
-    Q: Policy<Input = P::Input>,
+    Q: Policy<Input = P::Input> + Send,
 {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(options.network_threads.max(1))
+        .thread_name(|i| format!("fusenav-network-{i}"))
+        .build()?;
     let (prep_tx, prep_rx) = sync_channel(options.queue_depth.max(1));
     let started = Instant::now();
     std::thread::scope(|scope| {
@@ -276,7 +289,7 @@ where
                     input,
                     preprocess_ms,
                 }) => {
-                    if let Err(e) = driver.frame(read, input, preprocess_ms, policy, sink) {
+                    if let Err(e) = driver.frame(read, input, preprocess_ms, &pool, policy, sink) {
                         break Err(RunError::Sink(e));
                     }
                 }
@@ -350,12 +363,13 @@ impl Driver {
         self.summary.trajectory.push(self.pose);
     }
 
-    fn frame<I>(
+    fn frame<I: Send>(
         &mut self,
         mut read: Box<ReadFrame>,
         input: Option<I>,
         preprocess_ms: f64,
-        policy: &mut impl Policy<Input = I>,
+        pool: &rayon::ThreadPool,
+        policy: &mut (impl Policy<Input = I> + Send),
         sink: &mut dyn FnMut(&FrameOutput) -> std::io::Result<()>,
     ) -> std::io::Result<()> {
         self.dropped(&std::mem::take(&mut read.dropped_before), sink)?;
@@ -366,7 +380,9 @@ impl Driver {
             ));
         }
         let model_started = Instant::now();
-        let decision = match input.map(|input| policy.step(input)) {
+        // On a worker of the network's pool: the backend's parallel loops
+        // then start there, not by waking a pool from this thread.
+        let decision = match input.map(|input| pool.install(|| policy.step(input))) {
             Some(Ok(decision)) => Some(decision),
             Some(Err(e)) => {
                 read.faults.push(format!("frame {index}: {e}"));
