@@ -54,25 +54,48 @@ impl ConvNorm {
     /// # Shapes
     /// `[N, C_in, H, W] -> [N, C_out, H / stride, W / stride]` (rounded up)
     pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
+        if x.device().is_autodiff() {
+            return self
+                .norm
+                .forward(self.convolve(x, self.conv.weight.val(), None));
+        }
+        // Inference: the batch norm folded into the convolution's weights
+        // and a bias, one pass over the output where the norm made four.
+        let norm = &self.norm;
+        let scale = norm.gamma.val() / (norm.running_var.value() + norm.epsilon).sqrt();
+        let bias = norm.beta.val() - norm.running_mean.value() * scale.clone();
+        let [channels_out, ..] = self.conv.weight.dims();
+        let weight = self.conv.weight.val() * scale.reshape([channels_out, 1, 1, 1]);
+        self.convolve(x, weight, Some(bias))
+    }
+
+    fn convolve(&self, x: Tensor<4>, weight: Tensor<4>, bias: Option<Tensor<1>>) -> Tensor<4> {
         let [_, channels, _, _] = x.dims();
-        let y = if self.kernel == 1 && self.stride > 1 {
+        let s = self.stride;
+        if self.kernel == 1 && s > 1 {
             // The backend's fast 1x1 path is for stride 1 only: pick the
             // pixels first (0.07 ms against 0.44-0.63 ms for 16 -> 24 channels
             // at 64 x 208, measured 2026-12-13).
-            let s = self.stride;
             let picked = x.slice(s![.., .., 0..;s, 0..;s]);
             conv2d(
                 picked,
-                self.conv.weight.val(),
-                None,
+                weight,
+                bias,
                 ConvOptions::new([1, 1], [0, 0], [1, 1], 1),
             )
         } else if channels <= SLICED_CONV_MAX_CHANNELS {
-            sliced_conv(x, self.conv.weight.val(), self.stride)
+            let y = sliced_conv(x, weight, s);
+            match bias {
+                Some(bias) => {
+                    let [channels_out] = bias.dims();
+                    y + bias.reshape([1, channels_out, 1, 1])
+                }
+                None => y,
+            }
         } else {
-            self.conv.forward(x)
-        };
-        self.norm.forward(y)
+            let pad = self.kernel / 2;
+            conv2d(x, weight, bias, ConvOptions::new([s, s], [pad, pad], [1, 1], 1))
+        }
     }
 }
 
@@ -237,16 +260,40 @@ mod tests {
         (a - b).abs().max().into_scalar::<f32>()
     }
 
+    /// Trained-looking statistics, so that folding them has work to do.
+    fn with_statistics(mut block: ConvNorm, device: &Device) -> ConvNorm {
+        let channels = block.norm.gamma.dims()[0];
+        let uniform = |lo: f64, hi: f64| {
+            Tensor::<1>::random(
+                [channels],
+                burn::tensor::Distribution::Uniform(lo, hi),
+                device,
+            )
+        };
+        block.norm.gamma = burn::module::Param::from_tensor(uniform(0.5, 2.0));
+        block.norm.beta = burn::module::Param::from_tensor(uniform(-1.0, 1.0));
+        block.norm.running_mean = burn::module::RunningState::new(uniform(-0.5, 0.5));
+        block.norm.running_var = burn::module::RunningState::new(uniform(0.2, 3.0));
+        block
+    }
+
+    /// The fast paths and the batch norm folded into the convolution, at
+    /// inference, against the backend's convolution and batch norm.
     #[test]
     fn the_fast_paths_compute_the_backend_convolution() {
         let device = Device::flex();
-        for (channels_in, kernel, stride, size) in
-            [(3, 3, 2, [9, 14]), (3, 3, 1, [8, 8]), (6, 1, 2, [9, 12])]
-        {
+        for (channels_in, kernel, stride, size) in [
+            (3, 3, 2, [9, 14]),
+            (3, 3, 1, [8, 8]),
+            (6, 1, 2, [9, 12]),
+            (8, 3, 2, [9, 10]),
+            (8, 3, 1, [7, 6]),
+        ] {
             let block = ConvNormConfig::new(channels_in, 5)
                 .with_kernel(kernel)
                 .with_stride(stride)
                 .init(&device);
+            let block = with_statistics(block, &device);
             let x = Tensor::<4>::random(
                 [2, channels_in, size[0], size[1]],
                 burn::tensor::Distribution::Default,
