@@ -66,7 +66,11 @@ impl ConvNorm {
         let bias = norm.beta.val() - norm.running_mean.value() * scale.clone();
         let [channels_out, ..] = self.conv.weight.dims();
         let weight = self.conv.weight.val() * scale.reshape([channels_out, 1, 1, 1]);
-        self.convolve(x, weight, Some(bias))
+        if self.kernel > 1 {
+            im2col_conv(x, weight, self.stride) + bias.reshape([1, channels_out, 1, 1])
+        } else {
+            self.convolve(x, weight, Some(bias))
+        }
     }
 
     fn convolve(&self, x: Tensor<4>, weight: Tensor<4>, bias: Option<Tensor<1>>) -> Tensor<4> {
@@ -94,9 +98,78 @@ impl ConvNorm {
             }
         } else {
             let pad = self.kernel / 2;
-            conv2d(x, weight, bias, ConvOptions::new([s, s], [pad, pad], [1, 1], 1))
+            conv2d(
+                x,
+                weight,
+                bias,
+                ConvOptions::new([s, s], [pad, pad], [1, 1], 1),
+            )
         }
     }
+}
+
+/// A "same"-padded convolution without bias, outside autodiff, as im2col
+/// in plain Rust (each row of the column matrix a shifted, possibly strided
+/// copy of one input row) and one matrix product. The backend's path
+/// converts every input to NHWC, builds its columns tile by tile and writes
+/// each tile's product back scattered. At batch 1 on one thread (the
+/// runtime's network worker) the image branch went from 9.0-10.0 to
+/// 6.0-6.5 ms and the streaming step on sequence 09 from 14.6-15.0 to
+/// 11.7-12.2 ms p50 (measured 2026-12-13). Building the columns on rayon
+/// threads gained nothing there and is left out.
+///
+/// # Shapes
+/// `x [N, C, H, W]`, `weight [C_out, C, k, k]` -> `[N, C_out, H / stride, W / stride]` (rounded up)
+fn im2col_conv(x: Tensor<4>, weight: Tensor<4>, stride: usize) -> Tensor<4> {
+    let [n, c, h, w] = x.dims();
+    let [c_out, _, k, _] = weight.dims();
+    let pad = k / 2;
+    let (h_out, w_out) = (
+        (h + 2 * pad - k) / stride + 1,
+        (w + 2 * pad - k) / stride + 1,
+    );
+    let device = x.device();
+    let data = x.into_data().convert::<f32>();
+    let input = data.as_slice::<f32>().expect("f32 after the conversion");
+    let (rows, plane) = (c * k * k, h_out * w_out);
+    let mut columns = vec![0.0f32; n * rows * plane];
+    // The output columns whose tap `d` lands inside the input: ox * stride
+    // + d - pad in 0..size.
+    let inside = |d: usize, size: usize, size_out: usize| {
+        let first = pad.saturating_sub(d).div_ceil(stride);
+        let end = ((size + pad).saturating_sub(d))
+            .div_ceil(stride)
+            .min(size_out);
+        first..end.max(first)
+    };
+    for (image, out) in columns.chunks_exact_mut(rows * plane).enumerate() {
+        for (row, out) in out.chunks_exact_mut(plane).enumerate() {
+            let (channel, dy, dx) = (row / (k * k), row / k % k, row % k);
+            let source = &input[(image * c + channel) * h * w..][..h * w];
+            let columns_inside = inside(dx, w, w_out);
+            for oy in inside(dy, h, h_out) {
+                let iy = oy * stride + dy - pad;
+                let source_row = &source[iy * w..][..w];
+                let target = &mut out[oy * w_out..][columns_inside.clone()];
+                let first_x = columns_inside.start * stride + dx - pad;
+                if stride == 1 {
+                    target.copy_from_slice(&source_row[first_x..][..target.len()]);
+                } else {
+                    for (t, v) in target
+                        .iter_mut()
+                        .zip(source_row[first_x..].iter().step_by(stride))
+                    {
+                        *t = *v;
+                    }
+                }
+            }
+        }
+    }
+    let columns = Tensor::<3>::from_data(TensorData::new(columns, [n, rows, plane]), &device);
+    weight
+        .reshape([1, c_out, rows])
+        .matmul(columns)
+        .reshape([n, c_out, h_out, w_out])
 }
 
 /// A "same"-padded convolution without bias as im2col by strided slices
@@ -288,6 +361,9 @@ mod tests {
             (6, 1, 2, [9, 12]),
             (8, 3, 2, [9, 10]),
             (8, 3, 1, [7, 6]),
+            (16, 3, 2, [16, 21]),
+            (5, 3, 1, [1, 2]),
+            (5, 3, 2, [2, 1]),
         ] {
             let block = ConvNormConfig::new(channels_in, 5)
                 .with_kernel(kernel)
