@@ -32,8 +32,8 @@ torch_out=$("$python" bench/torch_twin.py --threads "$threads")
 printf '%s\n' "$torch_out"
 torch_json=$(printf '%s\n' "$torch_out" | tail -n 1)
 
-echo "== fusenav model summary --variant full --repeats 100 (RAYON_NUM_THREADS=$threads)"
-fusenav_out=$(RAYON_NUM_THREADS=$threads "$fusenav" model summary --variant full --repeats 100)
+echo "== fusenav model summary --variant full --repeats 100 --threads $threads"
+fusenav_out=$("$fusenav" model summary --variant full --repeats 100 --threads "$threads")
 printf '%s\n' "$fusenav_out"
 # | total (streaming step) | parameters | forward (ms) | peak allocated (MB) |
 fusenav_ms=$(printf '%s\n' "$fusenav_out" | awk -F'|' '/total \(streaming step\)/ { gsub(/ /, "", $4); print $4; exit }')

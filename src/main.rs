@@ -180,6 +180,10 @@ enum ModelCommand {
         /// the full model's peak memory by module (memory.png, paper Fig. 4) here.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Threads of the timed steps, which run on a rayon pool of that
+        /// size as in `fusenav run` (default: its --network-threads default).
+        #[arg(long)]
+        threads: Option<usize>,
     },
 }
 
@@ -261,8 +265,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     variant,
                     repeats,
                     out,
+                    threads,
                 },
-        } => commands::model::summary(variant, repeats, out.as_deref(), &commands::device("cpu")?),
+        } => {
+            let threads = threads.unwrap_or(fusenav_runtime::RunOptions::default().network_threads);
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()?;
+            let device = commands::device("cpu")?;
+            pool.install(|| commands::model::summary(variant, repeats, out.as_deref(), &device))
+        }
         Command::Run {
             path,
             model,
