@@ -1,16 +1,18 @@
 //! Batch-1 forward of every variant at default sizes on a real KITTI frame:
 //! the streaming step (one new frame, the runtime's path) and, for the full
-//! model, the batched window of T = 4 frames. Preprocessing is not included
-//! (see fusenav-points' bench). Also the backend's matrix-multiply rate
-//! (criterion's elements/s are FLOP/s), the peak the network's FLOP count
-//! per frame is judged against.
+//! model, the batched window of T = 4 frames; and the frame input itself
+//! (resize, normalisation, image quality, point preprocessing). Also the
+//! backend's matrix-multiply rate (criterion's elements/s are FLOP/s), the
+//! peak the network's FLOP count per frame is judged against.
 
 use burn::prelude::*;
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use fusenav_core::Projection;
 use fusenav_kitti::calib::read_raw_calib;
 use fusenav_kitti::fixtures::kitti_fixtures;
 use fusenav_kitti::image::read_image;
 use fusenav_kitti::velodyne::read_scan;
+use fusenav_kitti::Scan;
 use fusenav_model::{
     FrameInput, FusionNetConfig, NavBatch, NavSample, StreamState, TransFuserConfig, Variant,
 };
@@ -19,21 +21,32 @@ use fusenav_model::{
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
-fn kitti_frame(config: &FusionNetConfig) -> Result<FrameInput, String> {
+/// The first frame of the raw fixture drive: image, scan, and the projection
+/// into the image.
+fn kitti_sensors() -> Result<(image::RgbImage, Scan, Projection), String> {
     let root = kitti_fixtures()?.join("raw/2011_09_26");
     let drive = root.join("2011_09_26_drive_unknown_sync");
     let image =
         read_image(&drive.join("image_02/data/0000000000.png")).map_err(|e| e.to_string())?;
     let scan =
         read_scan(&drive.join("velodyne_points/data/0000000000.bin")).map_err(|e| e.to_string())?;
-    let calibration = read_raw_calib(&root).map_err(|e| e.to_string())?;
-    FrameInput::from_sensors(
-        Some(&image),
-        Some(&scan),
-        &calibration.projection(
+    let projection = read_raw_calib(&root)
+        .map_err(|e| e.to_string())?
+        .projection(
             fusenav_kitti::calib::LEFT_COLOUR_CAMERA,
             fusenav_core::ImageSize::new(image.width(), image.height()),
-        ),
+        );
+    Ok((image, scan, projection))
+}
+
+fn frame_input(
+    (image, scan, projection): &(image::RgbImage, Scan, Projection),
+    config: &FusionNetConfig,
+) -> Result<FrameInput, String> {
+    FrameInput::from_sensors(
+        Some(image),
+        Some(scan),
+        projection,
         &config.points.preprocess_config(),
     )
     .map_err(|e| e.to_string())
@@ -57,7 +70,14 @@ fn matmul_peak(c: &mut Criterion) {
 fn bench(c: &mut Criterion) {
     let device = Device::flex();
     let base = FusionNetConfig::new();
-    let frame = match kitti_frame(&base) {
+    let frame = match kitti_sensors().and_then(|sensors| {
+        // The sensor thread's share of the runtime, without the reading and
+        // the registration: resize, normalisation, image quality, points.
+        c.bench_function("frame input from the sensors", |b| {
+            b.iter(|| frame_input(&sensors, &base))
+        });
+        frame_input(&sensors, &base)
+    }) {
         Ok(frame) => frame,
         Err(message) => {
             eprintln!("skipping: {message}");
