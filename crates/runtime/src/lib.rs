@@ -1,7 +1,8 @@
 //! The real-time runtime: streams a KITTI-layout sequence through a
-//! navigation policy frame by frame, as a robot would. Reading and decoding,
-//! preprocessing and the network run on their own threads with bounded
-//! queues; the policy carries its temporal state from frame to frame. A
+//! navigation policy frame by frame, as a robot would. A sensor thread reads,
+//! decodes and preprocesses while the network runs on a pool of its own,
+//! joined by a bounded queue; the policy carries its temporal state from
+//! frame to frame. A
 //! missing, empty or corrupt input degrades the frame instead of stopping
 //! the run.
 

@@ -24,7 +24,7 @@ pub struct RunOptions {
     /// Pace frames at the sequence's timestamps and drop those that come
     /// while the pipeline is busy; otherwise run as fast as possible.
     pub realtime: bool,
-    /// Frames each queue holds.
+    /// Frames the queue between the sensor thread and the network holds.
     pub queue_depth: usize,
     /// Frames left out of the FPS and latency statistics.
     pub warmup_frames: usize,
