@@ -112,8 +112,15 @@ pub struct RunSummary {
     pub trajectory: Vec<Pose>,
 }
 
+/// What the network's side needs of a frame it did not read. The decoded
+/// image and scan (3 MB a frame) stay on the sensor thread and are freed by
+/// the thread that allocated them: handed over, they cost the allocator
+/// fresh pages (sequence 09: system time 0.26-0.29 -> 0.21-0.22 s, 78-79 ->
+/// 82-83 FPS, measured 2026-12-13).
 struct ReadFrame {
-    frame: FrameData,
+    index: usize,
+    stamp_secs: f64,
+    both_present: bool,
     faults: Vec<String>,
     started: Instant,
     read_ms: f64,
@@ -228,7 +235,9 @@ fn sensors<P: Preprocess>(
         };
         let message = Prepared::Frame {
             read: Box::new(ReadFrame {
-                frame,
+                index,
+                stamp_secs: frame.stamp_secs,
+                both_present: frame.image.present().is_some() && frame.scan.present().is_some(),
                 faults,
                 started,
                 read_ms,
@@ -373,7 +382,7 @@ impl Driver {
         sink: &mut dyn FnMut(&FrameOutput) -> std::io::Result<()>,
     ) -> std::io::Result<()> {
         self.dropped(&std::mem::take(&mut read.dropped_before), sink)?;
-        let index = read.frame.index;
+        let index = read.index;
         if self.non_increasing.contains(&index) {
             read.faults.push(format!(
                 "frame {index}: timestamp is not after the previous frame's"
@@ -391,8 +400,7 @@ impl Driver {
             None => None,
         };
         let model_ms = ms(model_started);
-        let both_present =
-            read.frame.image.present().is_some() && read.frame.scan.present().is_some();
+        let both_present = read.both_present;
         let status = match &decision {
             None => FrameStatus::Skipped,
             Some(_) if both_present => FrameStatus::Ok,
@@ -440,7 +448,7 @@ impl Driver {
         }
         sink(&FrameOutput {
             index,
-            stamp_secs: read.frame.stamp_secs,
+            stamp_secs: read.stamp_secs,
             status,
             faults: read.faults,
             decision,
