@@ -130,7 +130,7 @@ struct ReadFrame {
 
 enum Prepared<I> {
     Frame {
-        read: Box<ReadFrame>,
+        read: ReadFrame,
         input: Option<I>,
         preprocess_ms: f64,
     },
@@ -234,7 +234,7 @@ fn sensors<P: Preprocess>(
             None
         };
         let message = Prepared::Frame {
-            read: Box::new(ReadFrame {
+            read: ReadFrame {
                 index,
                 stamp_secs: frame.stamp_secs,
                 both_present: frame.image.present().is_some() && frame.scan.present().is_some(),
@@ -242,7 +242,7 @@ fn sensors<P: Preprocess>(
                 started,
                 read_ms,
                 dropped_before: std::mem::take(&mut dropped),
-            }),
+            },
             input,
             preprocess_ms: ms(prepared_at),
         };
@@ -374,7 +374,7 @@ impl Driver {
 
     fn frame<I: Send>(
         &mut self,
-        mut read: Box<ReadFrame>,
+        mut read: ReadFrame,
         input: Option<I>,
         preprocess_ms: f64,
         pool: &rayon::ThreadPool,
