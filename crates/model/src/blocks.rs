@@ -55,9 +55,7 @@ impl ConvNorm {
     /// `[N, C_in, H, W] -> [N, C_out, H / stride, W / stride]` (rounded up)
     pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
         if x.device().is_autodiff() {
-            return self
-                .norm
-                .forward(self.convolve(x, self.conv.weight.val(), None));
+            return self.norm.forward(self.convolve(x, self.conv.weight.val()));
         }
         // Inference: the batch norm folded into the convolution's weights
         // and a bias, one pass over the output where the norm made four.
@@ -66,14 +64,15 @@ impl ConvNorm {
         let bias = norm.beta.val() - norm.running_mean.value() * scale.clone();
         let [channels_out, ..] = self.conv.weight.dims();
         let weight = self.conv.weight.val() * scale.reshape([channels_out, 1, 1, 1]);
-        if self.kernel > 1 {
-            im2col_conv(x, weight, self.stride) + bias.reshape([1, channels_out, 1, 1])
+        let y = if self.kernel > 1 {
+            im2col_conv(x, weight, self.stride)
         } else {
-            self.convolve(x, weight, Some(bias))
-        }
+            self.convolve(x, weight)
+        };
+        y + bias.reshape([1, channels_out, 1, 1])
     }
 
-    fn convolve(&self, x: Tensor<4>, weight: Tensor<4>, bias: Option<Tensor<1>>) -> Tensor<4> {
+    fn convolve(&self, x: Tensor<4>, weight: Tensor<4>) -> Tensor<4> {
         let [_, channels, _, _] = x.dims();
         let s = self.stride;
         if self.kernel == 1 && s > 1 {
@@ -84,28 +83,27 @@ impl ConvNorm {
             conv2d(
                 picked,
                 weight,
-                bias,
+                None,
                 ConvOptions::new([1, 1], [0, 0], [1, 1], 1),
             )
         } else if channels <= SLICED_CONV_MAX_CHANNELS {
-            let y = sliced_conv(x, weight, s);
-            match bias {
-                Some(bias) => {
-                    let [channels_out] = bias.dims();
-                    y + bias.reshape([1, channels_out, 1, 1])
-                }
-                None => y,
-            }
+            sliced_conv(x, weight, s)
         } else {
             let pad = self.kernel / 2;
             conv2d(
                 x,
                 weight,
-                bias,
+                None,
                 ConvOptions::new([s, s], [pad, pad], [1, 1], 1),
             )
         }
     }
+}
+
+/// Output length of a "same"-padded convolution of `k` taps at `stride`
+/// over `size` inputs.
+fn same_output_size(size: usize, k: usize, stride: usize) -> usize {
+    (size + 2 * (k / 2) - k) / stride + 1
 }
 
 /// A "same"-padded convolution without bias, outside autodiff, as im2col
@@ -124,10 +122,7 @@ fn im2col_conv(x: Tensor<4>, weight: Tensor<4>, stride: usize) -> Tensor<4> {
     let [n, c, h, w] = x.dims();
     let [c_out, _, k, _] = weight.dims();
     let pad = k / 2;
-    let (h_out, w_out) = (
-        (h + 2 * pad - k) / stride + 1,
-        (w + 2 * pad - k) / stride + 1,
-    );
+    let [h_out, w_out] = [h, w].map(|size| same_output_size(size, k, stride));
     let device = x.device();
     let data = x.into_data().convert::<f32>();
     let input = data.as_slice::<f32>().expect("f32 after the conversion");
@@ -181,10 +176,7 @@ fn sliced_conv(x: Tensor<4>, weight: Tensor<4>, stride: usize) -> Tensor<4> {
     let [n, c, h, w] = x.dims();
     let [c_out, _, k, _] = weight.dims();
     let pad = k / 2;
-    let (h_out, w_out) = (
-        (h + 2 * pad - k) / stride + 1,
-        (w + 2 * pad - k) / stride + 1,
-    );
+    let [h_out, w_out] = [h, w].map(|size| same_output_size(size, k, stride));
     let padded = x.pad((pad, pad, pad, pad), PadMode::Constant(0.0));
     // One slice a channel and tap, in the weight's (channel, row, column)
     // order: single-channel strided copies are about twice as fast here as
