@@ -268,10 +268,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     threads,
                 },
         } => {
-            let threads = threads.unwrap_or(fusenav_runtime::RunOptions::default().network_threads);
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()?;
+            let pool = fusenav_runtime::network_pool(
+                threads.unwrap_or_else(fusenav_runtime::default_network_threads),
+            )?;
             let device = commands::device("cpu")?;
             pool.install(|| commands::model::summary(variant, repeats, out.as_deref(), &device))
         }
@@ -286,12 +285,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             network_threads,
         } => {
             let out = out.unwrap_or_else(|| commands::run::default_out(&path));
-            let defaults = fusenav_runtime::RunOptions::default();
             let options = fusenav_runtime::RunOptions {
                 realtime,
                 warmup_frames: warmup,
-                network_threads: network_threads.unwrap_or(defaults.network_threads),
-                ..defaults
+                network_threads: network_threads
+                    .unwrap_or_else(fusenav_runtime::default_network_threads),
+                ..fusenav_runtime::RunOptions::default()
             };
             commands::run::run_sequence(
                 &path,

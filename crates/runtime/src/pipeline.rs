@@ -1,6 +1,7 @@
 //! The streaming pipeline: a sensor thread (file reads, decoding and
-//! preprocessing) and the policy on the calling thread, joined by a bounded
-//! queue so that the two work on different frames. Two threads, not three:
+//! preprocessing) and the policy on a rayon pool of its own, driven from the
+//! calling thread, joined by a bounded queue so that the two work on
+//! different frames. Two threads, not three:
 //! on the 2-core target a third busy stage only takes time slices from the
 //! network (measured 2026-12-13 on generated sequence 09: with the reader
 //! and the preprocessing on threads of their own the network's step took
@@ -45,10 +46,23 @@ impl Default for RunOptions {
             queue_depth: 2,
             warmup_frames: 20,
             history: 4,
-            network_threads: std::thread::available_parallelism()
-                .map_or(1, |n| n.get().saturating_sub(1).max(1)),
+            network_threads: default_network_threads(),
         }
     }
+}
+
+/// One per core less the sensor thread's, at least 1.
+pub fn default_network_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get().saturating_sub(1).max(1))
+}
+
+/// The pool the network's steps run on (`fusenav run`, and the timings of
+/// `fusenav model summary`).
+pub fn network_pool(threads: usize) -> Result<rayon::ThreadPool, rayon::ThreadPoolBuildError> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.max(1))
+        .thread_name(|i| format!("fusenav-network-{i}"))
+        .build()
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -225,8 +239,11 @@ fn sensors<P: Preprocess>(
         let (frame, mut faults) = read_frame(sequence, index);
         let read_ms = ms(started);
         let prepared_at = Instant::now();
-        let usable = frame.image.present().is_some() || frame.scan.present().is_some();
-        let input = if usable {
+        let present = [
+            frame.image.present().is_some(),
+            frame.scan.present().is_some(),
+        ];
+        let input = if present.contains(&true) {
             prep.prepare(&frame)
                 .map_err(|e| faults.push(format!("frame {index}: {e}")))
                 .ok()
@@ -237,7 +254,7 @@ fn sensors<P: Preprocess>(
             read: ReadFrame {
                 index,
                 stamp_secs: frame.stamp_secs,
-                both_present: frame.image.present().is_some() && frame.scan.present().is_some(),
+                both_present: present == [true, true],
                 faults,
                 started,
                 read_ms,
@@ -282,10 +299,7 @@ where
     P: Preprocess,
     Q: Policy<Input = P::Input> + Send,
 {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(options.network_threads.max(1))
-        .thread_name(|i| format!("fusenav-network-{i}"))
-        .build()?;
+    let pool = network_pool(options.network_threads)?;
     let (prep_tx, prep_rx) = sync_channel(options.queue_depth.max(1));
     let started = Instant::now();
     std::thread::scope(|scope| {
@@ -400,10 +414,9 @@ impl Driver {
             None => None,
         };
         let model_ms = ms(model_started);
-        let both_present = read.both_present;
         let status = match &decision {
             None => FrameStatus::Skipped,
-            Some(_) if both_present => FrameStatus::Ok,
+            Some(_) if read.both_present => FrameStatus::Ok,
             Some(_) => FrameStatus::Degraded,
         };
         // The first frame has no motion before it; a skipped frame keeps the last.
