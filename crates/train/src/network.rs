@@ -145,18 +145,27 @@ impl Network {
 
     /// A replica on `device` (autodiff kept), for data-parallel training.
     pub fn fork(&self, device: &Device) -> Self {
+        self.map_model(|m| m.clone().fork(device), |m| m.clone().fork(device))
+    }
+
+    /// The same network with its model replaced, configuration kept.
+    fn map_model(
+        &self,
+        fusion: impl FnOnce(&FusionNet) -> FusionNet,
+        transfuser: impl FnOnce(&TransFuser) -> TransFuser,
+    ) -> Self {
         match self {
             Network::Fusion {
                 model,
                 config,
                 variant,
             } => Network::Fusion {
-                model: model.clone().fork(device),
+                model: fusion(model),
                 config: config.clone(),
                 variant: *variant,
             },
             Network::Transfuser { model, config } => Network::Transfuser {
-                model: model.clone().fork(device),
+                model: transfuser(model),
                 config: config.clone(),
             },
         }
@@ -183,21 +192,7 @@ impl Network {
 
     /// The same network without autodiff or training flags, for evaluation.
     pub fn valid(&self) -> Self {
-        match self {
-            Network::Fusion {
-                model,
-                config,
-                variant,
-            } => Network::Fusion {
-                model: model.valid(),
-                config: config.clone(),
-                variant: *variant,
-            },
-            Network::Transfuser { model, config } => Network::Transfuser {
-                model: model.valid(),
-                config: config.clone(),
-            },
-        }
+        self.map_model(|m| m.valid(), |m| m.valid())
     }
 
     /// Writes the checkpoint folder (each file atomically).

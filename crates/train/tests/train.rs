@@ -6,7 +6,7 @@ mod common;
 
 use burn::prelude::Device;
 use fusenav_train::trainer::{read_metrics, TrainError};
-use fusenav_train::{train, Network, TrainOptions};
+use fusenav_train::{train, Network, TrainConfig, TrainOptions};
 
 /// burn's random generator is global to the process: two trainings at once
 /// would draw from it in turns, so these tests run one at a time.
@@ -26,13 +26,24 @@ fn options(
     }
 }
 
-#[test]
-fn resumed_run_matches_an_uninterrupted_one() {
-    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+/// This test's turn at the trainer, a scratch folder with a tiny generated
+/// dataset in `data/`, and the config that trains on it.
+fn tiny_run() -> (
+    std::sync::MutexGuard<'static, ()>,
+    tempfile::TempDir,
+    TrainConfig,
+) {
+    let guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
     common::tiny_dataset(&data);
     let config = common::tiny_config(&data);
+    (guard, dir, config)
+}
+
+#[test]
+fn resumed_run_matches_an_uninterrupted_one() {
+    let (_guard, dir, config) = tiny_run();
 
     let whole = dir.path().join("whole");
     let report = train(&config, &options(&whole, false, None), &mut |_| {}).unwrap();
@@ -81,11 +92,7 @@ fn resumed_run_matches_an_uninterrupted_one() {
 
 #[test]
 fn a_non_finite_loss_stops_the_run_and_keeps_the_last_checkpoint() {
-    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = tempfile::tempdir().unwrap();
-    let data = dir.path().join("data");
-    common::tiny_dataset(&data);
-    let mut config = common::tiny_config(&data);
+    let (_guard, dir, mut config) = tiny_run();
     config.recipe.max_epochs = 1;
     let run = dir.path().join("run");
     train(&config, &options(&run, false, None), &mut |_| {}).unwrap();
@@ -111,11 +118,7 @@ fn a_non_finite_loss_stops_the_run_and_keeps_the_last_checkpoint() {
 
 #[test]
 fn data_parallel_training_splits_each_batch_over_the_devices() {
-    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    let dir = tempfile::tempdir().unwrap();
-    let data = dir.path().join("data");
-    common::tiny_dataset(&data);
-    let config = common::tiny_config(&data);
+    let (_guard, dir, config) = tiny_run();
     let single = train(
         &config,
         &options(&dir.path().join("one"), false, None),
