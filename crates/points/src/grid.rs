@@ -8,22 +8,19 @@ const MAX_CELLS: usize = 1 << 18;
 
 pub type Xyz = [f32; 3];
 
-#[derive(Clone, Debug)]
-pub struct VoxelGrid {
+/// The cubic cells of a grid over a cloud's bounding box, without its points.
+#[derive(Clone, Copy, Debug)]
+pub struct GridShape {
     origin: Xyz,
     cell_m: f32,
     inverse_cell_m: f32,
     dims: [usize; 3],
-    /// `cell_start[c]..cell_start[c + 1]` indexes `order` for cell `c`.
-    cell_start: Vec<u32>,
-    /// Point indices sorted by cell.
-    order: Vec<u32>,
 }
 
-impl VoxelGrid {
-    /// Buckets `points` into cubic cells of at least `cell_m` (grown when the
-    /// box would need more than `MAX_CELLS` cells).
-    pub fn build(points: &[Xyz], cell_m: f32) -> Self {
+impl GridShape {
+    /// Cells of at least `cell_m` over the bounds of `points` (grown when
+    /// the box would need more than `MAX_CELLS` cells).
+    pub fn covering(points: &[Xyz], cell_m: f32) -> Self {
         let (lo, hi) = bounds(points);
         let extent = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]];
         let mut cell_m = cell_m.max(1e-3);
@@ -34,27 +31,12 @@ impl VoxelGrid {
             }
             cell_m *= 1.25;
         };
-        let mut grid = Self {
+        Self {
             origin: lo,
             cell_m,
             inverse_cell_m: 1.0 / cell_m,
             dims,
-            cell_start: vec![0; dims.iter().product::<usize>() + 1],
-            order: vec![0; points.len()],
-        };
-        let cells: Vec<u32> = points.iter().map(|p| grid.cell_of(p) as u32).collect();
-        for &c in &cells {
-            grid.cell_start[c as usize + 1] += 1;
         }
-        for c in 1..grid.cell_start.len() {
-            grid.cell_start[c] += grid.cell_start[c - 1];
-        }
-        let mut cursor = grid.cell_start.clone();
-        for (i, &c) in cells.iter().enumerate() {
-            grid.order[cursor[c as usize] as usize] = i as u32;
-            cursor[c as usize] += 1;
-        }
-        grid
     }
 
     pub fn cell_m(&self) -> f32 {
@@ -62,7 +44,7 @@ impl VoxelGrid {
     }
 
     pub fn cell_count(&self) -> usize {
-        self.cell_start.len() - 1
+        self.dims.iter().product()
     }
 
     fn coords(&self, p: &Xyz) -> [usize; 3] {
@@ -77,6 +59,54 @@ impl VoxelGrid {
         let [x, y, z] = self.coords(p);
         (x * self.dims[1] + y) * self.dims[2] + z
     }
+}
+
+/// A [`GridShape`] with the points bucketed into its cells.
+#[derive(Clone, Debug)]
+pub struct VoxelGrid {
+    shape: GridShape,
+    /// `cell_start[c]..cell_start[c + 1]` indexes `order` for cell `c`.
+    cell_start: Vec<u32>,
+    /// Point indices sorted by cell.
+    order: Vec<u32>,
+}
+
+impl VoxelGrid {
+    /// Buckets `points` into the cells of [`GridShape::covering`].
+    pub fn build(points: &[Xyz], cell_m: f32) -> Self {
+        let shape = GridShape::covering(points, cell_m);
+        let mut cell_start = vec![0u32; shape.cell_count() + 1];
+        let cells: Vec<u32> = points.iter().map(|p| shape.cell_of(p) as u32).collect();
+        for &c in &cells {
+            cell_start[c as usize + 1] += 1;
+        }
+        for c in 1..cell_start.len() {
+            cell_start[c] += cell_start[c - 1];
+        }
+        let mut cursor = cell_start.clone();
+        let mut order = vec![0; points.len()];
+        for (i, &c) in cells.iter().enumerate() {
+            order[cursor[c as usize] as usize] = i as u32;
+            cursor[c as usize] += 1;
+        }
+        Self {
+            shape,
+            cell_start,
+            order,
+        }
+    }
+
+    pub fn cell_m(&self) -> f32 {
+        self.shape.cell_m
+    }
+
+    pub fn cell_count(&self) -> usize {
+        self.cell_start.len() - 1
+    }
+
+    pub fn cell_of(&self, p: &Xyz) -> usize {
+        self.shape.cell_of(p)
+    }
 
     /// Indices of the points in cell `cell`.
     pub fn points_in(&self, cell: usize) -> &[u32] {
@@ -90,17 +120,16 @@ impl VoxelGrid {
 
     /// Every cell that may hold a point within `radius` of `p`.
     pub fn cells_near(&self, p: &Xyz, radius: f32) -> impl Iterator<Item = usize> + '_ {
-        let reach = (radius / self.cell_m).ceil() as usize;
-        let centre = self.coords(p);
+        let GridShape { cell_m, dims, .. } = self.shape;
+        let reach = (radius / cell_m).ceil() as usize;
+        let centre = self.shape.coords(p);
         let range =
-            |a: usize| centre[a].saturating_sub(reach)..=(centre[a] + reach).min(self.dims[a] - 1);
+            move |a: usize| centre[a].saturating_sub(reach)..=(centre[a] + reach).min(dims[a] - 1);
         let (ry, rz) = (range(1), range(2));
         range(0).flat_map(move |x| {
             let rz = rz.clone();
-            ry.clone().flat_map(move |y| {
-                rz.clone()
-                    .map(move |z| (x * self.dims[1] + y) * self.dims[2] + z)
-            })
+            ry.clone()
+                .flat_map(move |y| rz.clone().map(move |z| (x * dims[1] + y) * dims[2] + z))
         })
     }
 }

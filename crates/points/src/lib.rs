@@ -9,6 +9,7 @@
 
 pub mod ball_query;
 pub mod bev;
+pub mod covariance;
 pub mod error;
 pub mod fps;
 pub mod grid;

@@ -12,9 +12,10 @@ use std::num::NonZeroUsize;
 use fusenav_core::se3::{self, Pose};
 use fusenav_kitti::VeloPoint;
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
-use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
+use nalgebra::{Matrix6, Vector3, Vector6};
 use rustc_hash::FxHashSet;
 
+use crate::covariance::{eigenvector, symmetric_eigenvalues, Moments};
 use crate::grid::Xyz;
 
 #[derive(Clone, Debug, PartialEq)]
@@ -97,28 +98,16 @@ impl RegistrationTarget {
         let neighbours = self
             .tree
             .nearest_n::<SquaredEuclidean>(&self.points[i], NORMAL_NEIGHBOURS);
-        let at = |j: u64| {
-            let p = self.points[j as usize];
-            Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]))
-        };
-        let mean = neighbours.iter().map(|n| at(n.item)).sum::<Vector3<f64>>()
-            / neighbours.len().max(1) as f64;
-        let covariance = neighbours
-            .iter()
-            .map(|n| {
-                let d = at(n.item) - mean;
-                d * d.transpose()
-            })
-            .sum::<Matrix3<f64>>();
-        let eigen = covariance.symmetric_eigen();
-        let (smallest, _) = eigen
-            .eigenvalues
-            .iter()
-            .enumerate()
-            .min_by(|a, b| a.1.total_cmp(b.1))
-            .expect("three eigenvalues");
-        let normal = (neighbours.len() >= 3 && eigen.eigenvalues.iter().any(|&v| v > 1e-9))
-            .then(|| eigen.eigenvectors.column(smallest).normalize());
+        let mut moments = Moments::default();
+        for n in &neighbours {
+            moments.add(&self.points[n.item as usize]);
+        }
+        let covariance = moments.covariance();
+        let values = symmetric_eigenvalues(covariance);
+        let normal = (neighbours.len() >= 3 && values[2] > 1e-9)
+            .then(|| eigenvector(covariance, values[0]))
+            .flatten()
+            .map(Vector3::from);
         self.normals[i] = Some(normal);
         normal
     }
@@ -172,6 +161,7 @@ impl VoxelSet {
     }
 
     /// True when the voxel of `p` (a point within the range crop) is new.
+    #[inline]
     fn insert(&mut self, p: &Xyz) -> bool {
         match self {
             Self::Dense {
@@ -181,9 +171,12 @@ impl VoxelSet {
                 inverse,
             } => {
                 // Shifted to positive, truncation is the floor of the hash
-                // key below: both sets keep the same voxels.
-                let [x, y, z] = p.map(|c| ((c * *inverse + *offset) as usize).min(*side - 1));
-                let index = (x * *side + y) * *side + z;
+                // key below: both sets keep the same voxels. 32-bit integer
+                // arithmetic: the side is below 2^8 (2^24 voxels).
+                let last = *side as u32 - 1;
+                let [x, y, z] = p.map(|c| ((c * *inverse + *offset) as u32).min(last));
+                let side = *side as u32;
+                let index = ((x * side + y) * side + z) as usize;
                 let (word, bit) = (index / 64, 1u64 << (index % 64));
                 let new = bits[word] & bit == 0;
                 bits[word] |= bit;

@@ -4,7 +4,8 @@
 //! points) and with its curvature (surface variation of its covariance), so
 //! that edges, poles and objects keep more points than flat ground.
 
-use crate::grid::{VoxelGrid, Xyz};
+use crate::covariance::{symmetric_eigenvalues, Moments};
+use crate::grid::{GridShape, Xyz};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SamplingMode {
@@ -44,34 +45,103 @@ pub fn sample(points: &[Xyz], config: &SamplerConfig) -> Vec<u32> {
     if points.len() <= config.budget {
         return (0..points.len() as u32).collect();
     }
-    let mut chosen = match config.mode {
+    match config.mode {
         SamplingMode::Uniform => evenly_spaced(points.len(), config.budget)
             .map(|i| i as u32)
             .collect(),
         SamplingMode::Adaptive => adaptive(points, config),
-    };
-    chosen.sort_unstable();
+    }
+}
+
+/// Two passes over the points in scan order, no bucketing: the first sums
+/// each region's moments, the second takes each region's evenly spaced
+/// members as they come, so the indices come out ascending.
+fn adaptive(points: &[Xyz], config: &SamplerConfig) -> Vec<u32> {
+    let shape = GridShape::covering(points, config.region_m);
+    // Regions numbered as first seen; `u32::MAX` marks an empty cell.
+    let mut region_of_cell = vec![u32::MAX; shape.cell_count()];
+    let mut cell_of_region = Vec::new();
+    let mut moments: Vec<Moments> = Vec::new();
+    let region_of_point: Vec<u32> = points
+        .iter()
+        .map(|p| {
+            let cell = shape.cell_of(p);
+            let mut region = region_of_cell[cell];
+            if region == u32::MAX {
+                region = moments.len() as u32;
+                region_of_cell[cell] = region;
+                cell_of_region.push(cell);
+                moments.push(Moments::default());
+            }
+            moments[region as usize].add(p);
+            region
+        })
+        .collect();
+    // The quotas are split over the regions in cell order.
+    let mut by_cell: Vec<u32> = (0..moments.len() as u32).collect();
+    by_cell.sort_unstable_by_key(|&r| cell_of_region[r as usize]);
+    let weights: Vec<f64> = by_cell
+        .iter()
+        .map(|&r| region_weight(&moments[r as usize], config))
+        .collect();
+    let counts: Vec<usize> = by_cell
+        .iter()
+        .map(|&r| moments[r as usize].count as usize)
+        .collect();
+    let quotas = allocate(&weights, &counts, config.budget);
+    let mut picks = vec![EvenPicks::default(); moments.len()];
+    for ((&r, &n), q) in by_cell.iter().zip(&counts).zip(quotas) {
+        picks[r as usize] = EvenPicks::new(n, q);
+    }
+    let mut chosen = Vec::with_capacity(config.budget);
+    for (i, &r) in region_of_point.iter().enumerate() {
+        if picks[r as usize].take_next() {
+            chosen.push(i as u32);
+        }
+    }
     chosen
 }
 
-fn adaptive(points: &[Xyz], config: &SamplerConfig) -> Vec<u32> {
-    let grid = VoxelGrid::build(points, config.region_m);
-    let regions: Vec<&[u32]> = grid.occupied_cells().map(|c| grid.points_in(c)).collect();
-    let weights: Vec<f64> = regions
-        .iter()
-        .map(|members| {
-            let curvature = surface_variation(points, members);
-            (members.len() as f64).powf(f64::from(config.density_exponent))
-                * (1.0 + f64::from(config.curvature_gain) * 3.0 * f64::from(curvature))
-        })
-        .collect();
-    let counts: Vec<usize> = regions.iter().map(|m| m.len()).collect();
-    let quotas = allocate(&weights, &counts, config.budget);
-    regions
-        .iter()
-        .zip(quotas)
-        .flat_map(|(members, q)| evenly_spaced(members.len(), q).map(|j| members[j]))
-        .collect()
+/// The picks of [`evenly_spaced`] made one member at a time, in order.
+#[derive(Clone, Copy, Debug, Default)]
+struct EvenPicks {
+    step: f64,
+    quota: u32,
+    taken: u32,
+    seen: u32,
+    /// The member the next pick falls on (`u32::MAX` once all are taken).
+    next: u32,
+}
+
+impl EvenPicks {
+    fn new(len: usize, quota: usize) -> Self {
+        let mut picks = Self {
+            step: len as f64 / quota.max(1) as f64,
+            quota: quota.min(len) as u32,
+            ..Self::default()
+        };
+        picks.next = picks.position();
+        picks
+    }
+
+    fn position(&self) -> u32 {
+        if self.taken < self.quota {
+            ((f64::from(self.taken) + 0.5) * self.step) as u32
+        } else {
+            u32::MAX
+        }
+    }
+
+    /// Whether the region's next member is one of its picks.
+    fn take_next(&mut self) -> bool {
+        let take = self.seen == self.next;
+        if take {
+            self.taken += 1;
+            self.next = self.position();
+        }
+        self.seen += 1;
+        take
+    }
 }
 
 /// Splits `budget` over regions in proportion to `weights`, no region given
@@ -121,36 +191,19 @@ fn evenly_spaced(len: usize, count: usize) -> impl Iterator<Item = usize> {
     (0..count.min(len)).map(move |i| ((i as f64 + 0.5) * step) as usize)
 }
 
-/// `l_min / (l0 + l1 + l2)` of the members' covariance; 0 for fewer than 3 points.
-fn surface_variation(points: &[Xyz], members: &[u32]) -> f32 {
-    if members.len() < 3 {
+/// A region's share of the budget before the water filling: its count to
+/// the density exponent, raised with its curvature.
+fn region_weight(moments: &Moments, config: &SamplerConfig) -> f64 {
+    f64::from(moments.count).powf(f64::from(config.density_exponent))
+        * (1.0 + f64::from(config.curvature_gain) * 3.0 * f64::from(surface_variation(moments)))
+}
+
+/// `l_min / (l0 + l1 + l2)` of a region's covariance; 0 for fewer than 3 points.
+fn surface_variation(moments: &Moments) -> f32 {
+    if moments.count < 3 {
         return 0.0;
     }
-    let n = members.len() as f64;
-    let mut sum = [0.0f64; 3];
-    let mut outer = [0.0f64; 6];
-    for &i in members {
-        let p = points[i as usize].map(f64::from);
-        for a in 0..3 {
-            sum[a] += p[a];
-        }
-        outer[0] += p[0] * p[0];
-        outer[1] += p[1] * p[1];
-        outer[2] += p[2] * p[2];
-        outer[3] += p[0] * p[1];
-        outer[4] += p[0] * p[2];
-        outer[5] += p[1] * p[2];
-    }
-    let m = sum.map(|s| s / n);
-    let cov = [
-        outer[0] / n - m[0] * m[0],
-        outer[1] / n - m[1] * m[1],
-        outer[2] / n - m[2] * m[2],
-        outer[3] / n - m[0] * m[1],
-        outer[4] / n - m[0] * m[2],
-        outer[5] / n - m[1] * m[2],
-    ];
-    let eigen = symmetric_eigenvalues(cov);
+    let eigen = symmetric_eigenvalues(moments.covariance());
     let trace: f64 = eigen.iter().map(|l| l.max(0.0)).sum();
     if trace <= 1e-12 {
         0.0
@@ -159,45 +212,61 @@ fn surface_variation(points: &[Xyz], members: &[u32]) -> f32 {
     }
 }
 
-/// Ascending eigenvalues of the symmetric matrix `[xx, yy, zz, xy, xz, yz]`
-/// in closed form (the trigonometric solution of the characteristic cubic).
-pub fn symmetric_eigenvalues([xx, yy, zz, xy, xz, yz]: [f64; 6]) -> [f64; 3] {
-    let off = xy * xy + xz * xz + yz * yz;
-    if off <= 1e-18 {
-        let mut d = [xx, yy, zz];
-        d.sort_by(f64::total_cmp);
-        return d;
-    }
-    let q = (xx + yy + zz) / 3.0;
-    let p = (((xx - q).powi(2) + (yy - q).powi(2) + (zz - q).powi(2) + 2.0 * off) / 6.0).sqrt();
-    let b = [
-        (xx - q) / p,
-        (yy - q) / p,
-        (zz - q) / p,
-        xy / p,
-        xz / p,
-        yz / p,
-    ];
-    let det_b = b[0] * (b[1] * b[2] - b[5] * b[5]) - b[3] * (b[3] * b[2] - b[5] * b[4])
-        + b[4] * (b[3] * b[5] - b[1] * b[4]);
-    let phi = (det_b / 2.0).clamp(-1.0, 1.0).acos() / 3.0;
-    let largest = q + 2.0 * p * phi.cos();
-    let smallest = q + 2.0 * p * (phi + 2.0 * std::f64::consts::FRAC_PI_3).cos();
-    [smallest, 3.0 * q - largest - smallest, largest]
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    /// The bucketed form of the adaptive rule: each region's members
+    /// gathered in scan order, its quota taken evenly spaced among them.
+    fn bucketed_reference(points: &[Xyz], config: &SamplerConfig) -> Vec<u32> {
+        let grid = crate::grid::VoxelGrid::build(points, config.region_m);
+        let regions: Vec<&[u32]> = grid.occupied_cells().map(|c| grid.points_in(c)).collect();
+        let weights: Vec<f64> = regions
+            .iter()
+            .map(|members| {
+                let mut m = Moments::default();
+                members.iter().for_each(|&i| m.add(&points[i as usize]));
+                region_weight(&m, config)
+            })
+            .collect();
+        let counts: Vec<usize> = regions.iter().map(|m| m.len()).collect();
+        let mut chosen: Vec<u32> = regions
+            .iter()
+            .zip(allocate(&weights, &counts, config.budget))
+            .flat_map(|(members, q)| evenly_spaced(members.len(), q).map(|j| members[j]))
+            .collect();
+        chosen.sort_unstable();
+        chosen
+    }
+
     #[test]
-    fn closed_form_eigenvalues_match_nalgebra() {
-        let m = nalgebra::Matrix3::new(4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 1.0);
-        let mut expected: Vec<f64> = m.symmetric_eigenvalues().iter().copied().collect();
-        expected.sort_by(f64::total_cmp);
-        let got = symmetric_eigenvalues([4.0, 3.0, 1.0, 1.0, 0.5, 0.2]);
-        for (g, e) in got.iter().zip(&expected) {
-            assert!((g - e).abs() < 1e-9, "{got:?} vs {expected:?}");
+    fn streaming_picks_are_those_of_the_bucketed_rule() {
+        let mut seed = 7u32;
+        let mut uniform = move || {
+            seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (seed >> 8) as f32 / (1 << 24) as f32
+        };
+        // A ring of ground and clustered objects, as a sweep sees them.
+        let points: Vec<Xyz> = (0..20_000)
+            .map(|i| {
+                let angle = i as f32 * 0.013;
+                let range = 3.0 + 40.0 * uniform() * uniform();
+                let z = if i % 5 == 0 { 2.0 * uniform() } else { -1.7 };
+                [range * angle.cos(), range * angle.sin(), z]
+            })
+            .collect();
+        for budget in [500, 4096, 15_000] {
+            let config = SamplerConfig {
+                budget,
+                ..SamplerConfig::default()
+            };
+            let chosen = sample(&points, &config);
+            assert_eq!(chosen.len(), budget);
+            assert_eq!(
+                chosen,
+                bucketed_reference(&points, &config),
+                "budget {budget}"
+            );
         }
     }
 

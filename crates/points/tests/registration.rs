@@ -39,5 +39,43 @@ fn real_scans_register_consistently() {
             "frame {k}: {gap:?}"
         );
     }
+    eprintln!("chained and direct differ by {worst:.4} m at worst");
     assert!(worst < 0.1, "chained and direct differ by {worst} m");
+}
+
+/// Generated drives have ground truth: one-frame motions registered at the
+/// scanner's full resolution come within centimetres of it.
+#[test]
+fn generated_scans_register_to_their_ground_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = fusenav_synth::SynthConfig::default();
+    config.camera.scale = 0.1;
+    config.sequences = vec![fusenav_synth::SequenceConfig {
+        id: "00".into(),
+        source: fusenav_synth::TrajectorySource::Procedural,
+        frames: 12,
+        ..fusenav_synth::SequenceConfig::default()
+    }];
+    fusenav_synth::generate(&config, dir.path(), &mut |_| {
+        std::ops::ControlFlow::Continue(())
+    })
+    .unwrap();
+    let drive = fusenav_kitti::sequence::open_odometry_sequence(&dir.path().join("sequences/00"))
+        .expect("the generated sequence");
+    let truth = drive.velo_poses().expect("generated poses");
+    let scans: Vec<Scan> = (0..drive.len())
+        .map(|k| drive.read_scan(k).unwrap().present().cloned().unwrap())
+        .collect();
+    let registration = RegistrationConfig::default();
+    let errors: Vec<f64> = (1..scans.len())
+        .map(|k| {
+            let found = motion(&scans[k - 1], &scans[k], &registration);
+            let expected = truth[k - 1].inverse() * truth[k];
+            (found.inverse() * expected).translation.vector.norm()
+        })
+        .collect();
+    let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+    let worst = errors.iter().copied().fold(0.0, f64::max);
+    eprintln!("registration error: mean {:.4} m, worst {worst:.4} m", mean);
+    assert!(mean < 0.02 && worst < 0.05, "{errors:?}");
 }

@@ -303,7 +303,10 @@ where
     let (prep_tx, prep_rx) = sync_channel(options.queue_depth.max(1));
     let started = Instant::now();
     std::thread::scope(|scope| {
-        scope.spawn(|| sensors(sequence, prep, options, prep_tx));
+        std::thread::Builder::new()
+            .name("fusenav-sensors".into())
+            .spawn_scoped(scope, || sensors(sequence, prep, options, prep_tx))
+            .map_err(|e| RunError::Thread(format!("starting the sensor thread: {e}")))?;
         let mut driver = Driver::new(sequence, options);
         let result = loop {
             match prep_rx.recv() {
