@@ -6,13 +6,13 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use burn::prelude::*;
-use fusenav_core::se3::{self, Pose};
+use fusenav_core::se3;
 use fusenav_data::targets::goal_at;
 use fusenav_data::FrameData;
 use fusenav_kitti::times::TimeCheck;
 use fusenav_model::batch::PriorTensors;
 use fusenav_model::{FrameInput, FrameTensors, NavBatch, NavSample, StreamState};
-use fusenav_points::{register, DownsampledScan, PreprocessConfig, RegistrationTarget};
+use fusenav_points::{PreprocessConfig, ScanOdometry};
 use fusenav_runtime::{run, Decision, Policy, Preprocess, RunOptions};
 use fusenav_train::predictor::predictions;
 use fusenav_train::Network;
@@ -26,11 +26,8 @@ struct NetworkInput {
     preprocess: PreprocessConfig,
     /// Goals from the sequence's poses, where it has them.
     goals: Option<Vec<[f32; 2]>>,
-    /// The last scan seen, downsampled for registration, and its frame.
-    previous: Option<(usize, RegistrationTarget)>,
-    /// The last registered motion of one frame: the next registration's
-    /// first guess (KISS-ICP's constant-velocity model).
-    velocity: Pose,
+    /// Registers each scan onto the last one seen: the motion prior.
+    odometry: ScanOdometry,
 }
 
 /// What the policy reads of a frame: the network input, the goal and the
@@ -41,18 +38,9 @@ impl NetworkInput {
     /// The frame's scan registered onto the last one seen; over a gap of
     /// dropped or scanless frames, the mean motion of one frame.
     fn motion_prior(&mut self, frame: &FrameData) -> Option<[f32; 6]> {
-        let config = &self.preprocess.registration;
         let scan = frame.scan.present()?;
-        let DownsampledScan {
-            target: current,
-            source,
-        } = DownsampledScan::new(&scan.points, config);
-        let (index, mut target) = self.previous.replace((frame.index, current))?;
-        let gap = frame.index.checked_sub(index).filter(|&g| g > 0)?;
-        let guess = se3::exp(&(se3::log(&self.velocity) * gap as f64));
-        let motion = register(&mut target, &source, guess, config)?.motion;
-        self.velocity = se3::exp(&(se3::log(&motion) / gap as f64));
-        Some(se3::relative_pose_vector(&self.velocity))
+        let motion = self.odometry.next(frame.index, &scan.points)?;
+        Some(se3::relative_pose_vector(&motion))
     }
 }
 
@@ -161,11 +149,11 @@ pub fn run_sequence(
     let goals = sequence
         .velo_poses()
         .map(|poses| (0..poses.len()).map(|t| goal_at(&poses, t)).collect());
+    let preprocess = network.preprocess_config();
     let mut prep = NetworkInput {
-        preprocess: network.preprocess_config(),
+        odometry: ScanOdometry::new(preprocess.registration.clone()),
+        preprocess,
         goals,
-        previous: None,
-        velocity: Pose::identity(),
     };
     let mut policy = StreamingNetwork {
         network,

@@ -7,7 +7,7 @@ use fusenav_kitti::fixtures::kitti_fixtures;
 use fusenav_kitti::velodyne::read_scan;
 use fusenav_points::{
     crop, farthest_point_sampling, preprocess, register, sampler, DownsampledScan, ImageQuality,
-    PreprocessConfig, RegistrationConfig, SamplingMode,
+    PreprocessConfig, RegistrationConfig, SamplingMode, ScanOdometry,
 };
 
 fn bench(c: &mut Criterion) {
@@ -73,11 +73,36 @@ fn bench(c: &mut Criterion) {
             |b| {
                 b.iter(|| {
                     let mut target = DownsampledScan::new(&scan.points, &registration).target;
-                    register(&mut target, &source, Pose::identity(), &registration)
+                    register(
+                        &mut target,
+                        &source,
+                        Pose::identity(),
+                        registration.max_correspondence_m,
+                        &registration,
+                    )
                 })
             },
         );
     }
+    // The runtime's path: every scan of the drive streamed through the
+    // odometry (downsampling, constant-velocity guess, adaptive threshold).
+    let drive = root.join("raw/2011_09_26/2011_09_26_drive_unknown_sync/velodyne_points/data");
+    let scans: Vec<_> = (0..20)
+        .filter_map(|k| read_scan(&drive.join(format!("{k:010}.bin"))).ok())
+        .collect();
+    c.bench_function(
+        &format!("stream the odometry over {} fixture scans", scans.len()),
+        |b| {
+            b.iter(|| {
+                let mut odometry = ScanOdometry::new(RegistrationConfig::default());
+                scans
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(k, scan)| odometry.next(k, &scan.points))
+                    .count()
+            })
+        },
+    );
     let image = fusenav_kitti::image::read_image(
         &root.join("raw/2011_09_26/2011_09_26_drive_unknown_sync/image_02/data/0000000000.png"),
     );

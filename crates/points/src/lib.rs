@@ -29,6 +29,7 @@ pub use pipeline::{
 };
 pub use quality::{ImageQuality, LidarQuality, IMAGE_QUALITY_FEATURES, LIDAR_QUALITY_FEATURES};
 pub use registration::{
-    register, register_scans, DownsampledScan, Registration, RegistrationConfig, RegistrationTarget,
+    register, register_scans, DownsampledScan, Registration, RegistrationConfig,
+    RegistrationTarget, ScanOdometry,
 };
 pub use sampler::{SamplerConfig, SamplingMode};

@@ -231,24 +231,32 @@ pub fn register_scans(
 ) -> Option<Registration> {
     let source = DownsampledScan::new(current, config).source;
     let mut target = DownsampledScan::new(previous, config).target;
-    register(&mut target, &source, Pose::identity(), config)
+    register(
+        &mut target,
+        &source,
+        Pose::identity(),
+        config.max_correspondence_m,
+        config,
+    )
 }
 
 /// Registers the `source` points ([`DownsampledScan::source`]) onto
-/// `target` from the `initial` guess of the motion. None when either cloud
-/// is too sparse or too few points match at the end (a missing, blinded or
-/// unrelated scan).
+/// `target` from the `initial` guess of the motion, with correspondences
+/// first within `first_threshold_m` (halved down to the configured minimum
+/// as the estimate converges). None when either cloud is too sparse or too
+/// few points match at the end (a missing, blinded or unrelated scan).
 pub fn register(
     target: &mut RegistrationTarget,
     source: &[Xyz],
     initial: Pose,
+    first_threshold_m: f32,
     config: &RegistrationConfig,
 ) -> Option<Registration> {
     if source.len() < config.min_inliers || target.len() < config.min_inliers {
         return None;
     }
     let mut motion = initial;
-    let mut threshold = config.max_correspondence_m;
+    let mut threshold = first_threshold_m.max(config.min_correspondence_m);
     let mut last = (0, f32::INFINITY);
     for _ in 0..config.max_iterations {
         let step = gauss_newton_step(target, source, &motion, threshold);
@@ -276,6 +284,87 @@ pub fn register(
         inliers,
         rmse_m,
     })
+}
+
+/// Scan-to-scan odometry over a stream, as KISS-ICP runs it: each scan is
+/// registered onto the last one seen, from the constant-velocity guess and
+/// within a threshold of three sigma of how far that guess has been off
+/// (KISS-ICP's adaptive threshold). On the real fixture drive that starts
+/// the ICP at its final threshold and halves its iterations.
+pub struct ScanOdometry {
+    config: RegistrationConfig,
+    /// The last scan seen, downsampled as the next target, and its frame.
+    previous: Option<(usize, RegistrationTarget)>,
+    /// The last registered motion of one frame.
+    velocity: Pose,
+    /// Of the guesses' errors (metres at the range limit, see
+    /// [`ScanOdometry::record_guess_error`]): sum of squares and count.
+    guess_error_sse: f64,
+    guesses: usize,
+}
+
+impl ScanOdometry {
+    pub fn new(config: RegistrationConfig) -> Self {
+        Self {
+            config,
+            previous: None,
+            velocity: Pose::identity(),
+            guess_error_sse: 0.0,
+            guesses: 0,
+        }
+    }
+
+    /// The mean motion of one frame (`dT` of SPEC 3) from the last scan seen
+    /// to this one, frame `index`; None for the first scan, a scan that does
+    /// not register, or an index not after the last one.
+    pub fn next(&mut self, index: usize, scan: &[VeloPoint]) -> Option<Pose> {
+        let DownsampledScan {
+            target: current,
+            source,
+        } = DownsampledScan::new(scan, &self.config);
+        let (previous_index, mut target) = self.previous.replace((index, current))?;
+        let gap = index.checked_sub(previous_index).filter(|&g| g > 0)?;
+        let guess = se3::exp(&(se3::log(&self.velocity) * gap as f64));
+        // Over a gap the constant-velocity model is less certain.
+        let widest = self.config.max_correspondence_m;
+        let first = if gap == 1 { self.threshold_m() } else { widest };
+        let found = register(&mut target, &source, guess, first, &self.config)
+            .or_else(|| {
+                (first < widest)
+                    .then(|| register(&mut target, &source, guess, widest, &self.config))
+                    .flatten()
+            })?
+            .motion;
+        if gap == 1 {
+            self.record_guess_error(&guess, &found);
+        }
+        self.velocity = se3::exp(&(se3::log(&found) / gap as f64));
+        Some(self.velocity)
+    }
+
+    /// How far the guess put a point at the range limit from where the
+    /// registration put it (KISS-ICP's model deviation).
+    fn record_guess_error(&mut self, guess: &Pose, found: &Pose) {
+        let deviation = guess.inverse() * found;
+        let rotation =
+            2.0 * f64::from(self.config.max_range_m) * (deviation.rotation.angle() / 2.0).sin();
+        let error = deviation.translation.vector.norm() + rotation;
+        self.guess_error_sse += error * error;
+        self.guesses += 1;
+    }
+
+    /// Three sigma of the guesses' errors, within the configured range; the
+    /// widest threshold before any guess was checked.
+    fn threshold_m(&self) -> f32 {
+        if self.guesses == 0 {
+            return self.config.max_correspondence_m;
+        }
+        let sigma = (self.guess_error_sse / self.guesses as f64).sqrt() as f32;
+        (3.0 * sigma).clamp(
+            self.config.min_correspondence_m,
+            self.config.max_correspondence_m,
+        )
+    }
 }
 
 struct Step {

@@ -5,7 +5,7 @@ use fusenav_core::Pose;
 use fusenav_kitti::fixtures::kitti_fixtures;
 use fusenav_kitti::sequence::open_raw_drive;
 use fusenav_kitti::Scan;
-use fusenav_points::{register_scans, RegistrationConfig};
+use fusenav_points::{register_scans, RegistrationConfig, ScanOdometry};
 
 fn motion(previous: &Scan, current: &Scan, config: &RegistrationConfig) -> Pose {
     register_scans(&previous.points, &current.points, config)
@@ -43,39 +43,58 @@ fn real_scans_register_consistently() {
     assert!(worst < 0.1, "chained and direct differ by {worst} m");
 }
 
-/// Generated drives have ground truth: one-frame motions registered at the
-/// scanner's full resolution come within centimetres of it.
-#[test]
-fn generated_scans_register_to_their_ground_truth() {
-    let dir = tempfile::tempdir().unwrap();
+/// A generated drive at the scanner's full resolution, its scans and its
+/// ground-truth poses `velo_0_from_velo_t`.
+fn generated_drive(dir: &std::path::Path, frames: usize) -> (Vec<Scan>, Vec<Pose>) {
     let mut config = fusenav_synth::SynthConfig::default();
     config.camera.scale = 0.1;
     config.sequences = vec![fusenav_synth::SequenceConfig {
         id: "00".into(),
         source: fusenav_synth::TrajectorySource::Procedural,
-        frames: 12,
+        frames,
         ..fusenav_synth::SequenceConfig::default()
     }];
-    fusenav_synth::generate(&config, dir.path(), &mut |_| {
-        std::ops::ControlFlow::Continue(())
-    })
-    .unwrap();
-    let drive = fusenav_kitti::sequence::open_odometry_sequence(&dir.path().join("sequences/00"))
+    fusenav_synth::generate(&config, dir, &mut |_| std::ops::ControlFlow::Continue(())).unwrap();
+    let drive = fusenav_kitti::sequence::open_odometry_sequence(&dir.join("sequences/00"))
         .expect("the generated sequence");
-    let truth = drive.velo_poses().expect("generated poses");
-    let scans: Vec<Scan> = (0..drive.len())
+    let scans = (0..drive.len())
         .map(|k| drive.read_scan(k).unwrap().present().cloned().unwrap())
         .collect();
-    let registration = RegistrationConfig::default();
-    let errors: Vec<f64> = (1..scans.len())
-        .map(|k| {
-            let found = motion(&scans[k - 1], &scans[k], &registration);
-            let expected = truth[k - 1].inverse() * truth[k];
-            (found.inverse() * expected).translation.vector.norm()
+    (scans, drive.velo_poses().expect("generated poses"))
+}
+
+/// Translation errors of one-frame motions against the truth: mean, worst.
+fn errors_against(truth: &[Pose], found: &[(usize, Pose)]) -> (f64, f64) {
+    let errors: Vec<f64> = found
+        .iter()
+        .map(|(k, motion)| {
+            let expected = truth[k - 1].inverse() * truth[*k];
+            (motion.inverse() * expected).translation.vector.norm()
         })
         .collect();
     let mean = errors.iter().sum::<f64>() / errors.len() as f64;
-    let worst = errors.iter().copied().fold(0.0, f64::max);
-    eprintln!("registration error: mean {:.4} m, worst {worst:.4} m", mean);
-    assert!(mean < 0.02 && worst < 0.05, "{errors:?}");
+    (mean, errors.iter().copied().fold(0.0, f64::max))
+}
+
+/// Generated drives have ground truth: one-frame motions come within
+/// centimetres of it, registered pair by pair from no motion and streamed
+/// as the runtime does (constant-velocity guess, adaptive threshold).
+#[test]
+fn generated_scans_register_to_their_ground_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let (scans, truth) = generated_drive(dir.path(), 16);
+    let config = RegistrationConfig::default();
+    let pairs: Vec<(usize, Pose)> = (1..scans.len())
+        .map(|k| (k, motion(&scans[k - 1], &scans[k], &config)))
+        .collect();
+    let mut odometry = ScanOdometry::new(config);
+    let streamed: Vec<(usize, Pose)> = (0..scans.len())
+        .filter_map(|k| odometry.next(k, &scans[k].points).map(|m| (k, m)))
+        .collect();
+    assert_eq!(streamed.len(), scans.len() - 1);
+    for (name, found) in [("pairs", pairs), ("streamed", streamed)] {
+        let (mean, worst) = errors_against(&truth, &found);
+        eprintln!("{name}: mean {mean:.4} m, worst {worst:.4} m");
+        assert!(mean < 0.02 && worst < 0.05, "{name}: {mean} / {worst}");
+    }
 }
