@@ -123,14 +123,14 @@ pub struct PreparedPoints {
 /// The points with a finite range in `[min_range_m, max_range_m]`.
 pub fn crop(points: &[VeloPoint], min_range_m: f32, max_range_m: f32) -> Vec<VeloPoint> {
     let (lo2, hi2) = (min_range_m * min_range_m, max_range_m * max_range_m);
-    points
-        .iter()
-        .filter(|p| {
-            let r2 = p.x * p.x + p.y * p.y + p.z * p.z;
-            p.is_finite() && r2 >= lo2 && r2 <= hi2
-        })
-        .copied()
-        .collect()
+    // Reserved for the whole scan: most points stay, and a growing vector
+    // would copy (and fault in) its megabytes again at every doubling.
+    let mut kept = Vec::with_capacity(points.len());
+    kept.extend(points.iter().filter(|p| {
+        let r2 = p.x * p.x + p.y * p.y + p.z * p.z;
+        p.is_finite() && r2 >= lo2 && r2 <= hi2
+    }));
+    kept
 }
 
 /// Everything the point branch gathers from, for one scan (possibly empty).
