@@ -12,7 +12,8 @@
 # fusenav's network figure is the "total (streaming step)" forward time
 # (median of 100 repeats) that `fusenav model summary --variant full`
 # prints; its end-to-end figure is the FPS `fusenav run` reports for
-# SEQUENCE (default: the real raw fixture drive, 20 frames, 5 of warm-up).
+# SEQUENCE (default: the real raw fixture drive, 20 frames, 10 of warm-up:
+# the first ten include the allocator's first-touch page faults).
 set -eu
 
 cd "$(dirname "$0")/.."
@@ -20,7 +21,7 @@ python=${PYTHON:-python3}
 fusenav=${FUSENAV:-target/release/fusenav}
 threads=${THREADS:-2}
 sequence=${SEQUENCE:-../shared/kitti/raw/2011_09_26/2011_09_26_drive_unknown_sync}
-warmup=${WARMUP:-5}
+warmup=${WARMUP:-10}
 
 if [ ! -x "$fusenav" ]; then
     echo "no $fusenav: build it first (cargo build --release)" >&2
