@@ -73,9 +73,10 @@ pub fn symmetric_eigenvalues([xx, yy, zz, xy, xz, yz]: Symmetric3) -> [f64; 3] {
     [smallest, 3.0 * q - largest - smallest, largest]
 }
 
-/// The unit eigenvector of `m` for its eigenvalue `value`: the longest cross
-/// product of two rows of `m - value I`, which all lie in the orthogonal
-/// complement. None when the eigenvalue is not simple (no unique direction).
+/// The unit eigenvector of `m` for its eigenvalue `value` (sign
+/// arbitrary): the rows of `m - value I` are orthogonal to it, so the
+/// longest cross product of two of them points along it. None when the
+/// eigenvalue is not simple (no unique direction).
 pub fn eigenvector([xx, yy, zz, xy, xz, yz]: Symmetric3, value: f64) -> Option<[f64; 3]> {
     let rows = [
         [xx - value, xy, xz],

@@ -297,8 +297,8 @@ pub struct ScanOdometry {
     previous: Option<(usize, RegistrationTarget)>,
     /// The last registered motion of one frame.
     velocity: Pose,
-    /// Of the guesses' errors (metres at the range limit, see
-    /// [`ScanOdometry::record_guess_error`]): sum of squares and count.
+    /// Of the guesses' errors (metres at the range limit, as
+    /// `record_guess_error` measures them): sum of squares and count.
     guess_error_sse: f64,
     guesses: usize,
 }

@@ -88,11 +88,18 @@ fn adaptive(points: &[Xyz], config: &SamplerConfig) -> Vec<u32> {
         .iter()
         .map(|&r| moments[r as usize].count as usize)
         .collect();
-    let quotas = allocate(&weights, &counts, config.budget);
-    let mut picks = vec![EvenPicks::default(); moments.len()];
-    for ((&r, &n), q) in by_cell.iter().zip(&counts).zip(quotas) {
-        picks[r as usize] = EvenPicks::new(n, q);
+    let mut quota_of_region = vec![0; moments.len()];
+    for (&r, q) in by_cell
+        .iter()
+        .zip(allocate(&weights, &counts, config.budget))
+    {
+        quota_of_region[r as usize] = q;
     }
+    let mut picks: Vec<EvenPicks> = moments
+        .iter()
+        .zip(quota_of_region)
+        .map(|(m, quota)| EvenPicks::new(m.count as usize, quota))
+        .collect();
     let mut chosen = Vec::with_capacity(config.budget);
     for (i, &r) in region_of_point.iter().enumerate() {
         if picks[r as usize].take_next() {
