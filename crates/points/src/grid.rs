@@ -97,7 +97,7 @@ impl VoxelGrid {
     }
 
     pub fn cell_m(&self) -> f32 {
-        self.shape.cell_m
+        self.shape.cell_m()
     }
 
     pub fn cell_count(&self) -> usize {

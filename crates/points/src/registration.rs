@@ -328,12 +328,10 @@ impl ScanOdometry {
         // Over a gap the constant-velocity model is less certain.
         let widest = self.config.max_correspondence_m;
         let first = if gap == 1 { self.threshold_m() } else { widest };
-        let found = register(&mut target, &source, guess, first, &self.config)
-            .or_else(|| {
-                (first < widest)
-                    .then(|| register(&mut target, &source, guess, widest, &self.config))
-                    .flatten()
-            })?
+        // A guess too far off for the adaptive threshold gets the widest.
+        let found = std::iter::once(first)
+            .chain((first < widest).then_some(widest))
+            .find_map(|threshold| register(&mut target, &source, guess, threshold, &self.config))?
             .motion;
         if gap == 1 {
             self.record_guess_error(&guess, &found);
