@@ -205,8 +205,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         ),
         Command::Inspect { path, scans } => commands::inspect::run(&path, scans),
         Command::Curves { dir } => {
-            let history = fusenav_train::trainer::read_metrics(&dir)?;
-            fusenav_train::trainer::write_curves(&dir, &history)?;
+            let history = fusenav_train::log::read_metrics(&dir)?;
+            fusenav_train::log::write_curves(&dir, &history)?;
             println!("wrote {}", dir.join("curves.png").display());
             Ok(())
         }

@@ -17,8 +17,7 @@ use fusenav_eval::report::summary_table;
 use fusenav_eval::robustness::{corruption_robustness, scenario_robustness};
 use fusenav_eval::{evaluate, EvalOptions, EvalResult, Predictor};
 use fusenav_kitti::dataset::{DatasetConfig, Part, Split};
-use fusenav_train::predictor::NetworkPredictor;
-use fusenav_train::Network;
+use fusenav_model::{Network, NetworkPredictor};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 

@@ -104,12 +104,16 @@ impl Recording {
             )?;
         }
         rec.log("bev", &image(&scene.bird_picture()))?;
-        if let Some(d) = &output.decision {
+        let weights = output
+            .decision
+            .as_ref()
+            .and_then(|d| d.reliability.zip(d.fusion_weights));
+        if let Some((reliability, weights)) = weights {
             let shares = [
-                ("camera_reliability", d.reliability[0]),
-                ("lidar_reliability", d.reliability[1]),
-                ("camera_weight", d.fusion_weights[0]),
-                ("lidar_weight", d.fusion_weights[1]),
+                ("camera_reliability", reliability[0]),
+                ("lidar_reliability", reliability[1]),
+                ("camera_weight", weights[0]),
+                ("lidar_weight", weights[1]),
             ];
             for (name, value) in shares {
                 rec.log(

@@ -6,114 +6,12 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use burn::prelude::*;
-use fusenav_core::se3;
 use fusenav_data::targets::goal_at;
-use fusenav_data::FrameData;
 use fusenav_kitti::times::TimeCheck;
-use fusenav_model::batch::PriorTensors;
-use fusenav_model::{FrameInput, FrameTensors, NavBatch, NavSample, StreamState};
-use fusenav_points::{PreprocessConfig, ScanOdometry};
-use fusenav_runtime::{run, Decision, Policy, Preprocess, RunOptions};
-use fusenav_train::predictor::predictions;
-use fusenav_train::Network;
+use fusenav_model::Network;
+use fusenav_runtime::{run, NetworkInput, RunOptions, StreamingNetwork, DEFAULT_GOAL};
 
 use super::video::{Scenes, Video};
-
-/// The goal the planner gives when the sequence has no poses: 30 m straight ahead.
-const DEFAULT_GOAL: [f32; 2] = [30.0, 0.0];
-
-struct NetworkInput {
-    preprocess: PreprocessConfig,
-    /// Goals from the sequence's poses, where it has them.
-    goals: Option<Vec<[f32; 2]>>,
-    /// Registers each scan onto the last one seen: the motion prior.
-    odometry: ScanOdometry,
-}
-
-/// What the policy reads of a frame: the network input, the goal and the
-/// motion prior.
-type StreamInput = (FrameInput, [f32; 2], Option<[f32; 6]>);
-
-impl NetworkInput {
-    /// The frame's scan registered onto the last one seen; over a gap of
-    /// dropped or scanless frames, the mean motion of one frame.
-    fn motion_prior(&mut self, frame: &FrameData) -> Option<[f32; 6]> {
-        let scan = frame.scan.present()?;
-        let motion = self.odometry.next(frame.index, &scan.points)?;
-        Some(se3::relative_pose_vector(&motion))
-    }
-}
-
-impl Preprocess for NetworkInput {
-    type Input = StreamInput;
-
-    fn prepare(&mut self, frame: &FrameData) -> Result<Self::Input, String> {
-        let projection = frame
-            .projection
-            .ok_or("no calibration to project the points with")?;
-        let input = FrameInput::from_sensors(
-            frame.image.present(),
-            frame.scan.present(),
-            &projection,
-            &self.preprocess,
-        )
-        .map_err(|e| e.to_string())?;
-        let goal = self
-            .goals
-            .as_ref()
-            .and_then(|g| g.get(frame.index).copied())
-            .unwrap_or(DEFAULT_GOAL);
-        Ok((input, goal, self.motion_prior(frame)))
-    }
-}
-
-struct StreamingNetwork {
-    network: Network,
-    state: Option<StreamState>,
-    device: Device,
-}
-
-impl Policy for StreamingNetwork {
-    type Input = StreamInput;
-
-    fn step(&mut self, (frame, goal, motion_prior): Self::Input) -> Result<Decision, String> {
-        let output = match &self.network {
-            Network::Fusion { model, .. } => {
-                let frames = FrameTensors::from_frames(&[&frame], &self.device)
-                    .map_err(|e| e.to_string())?;
-                let goal = Tensor::from_data(TensorData::new(goal.to_vec(), [1, 2]), &self.device);
-                let prior = PriorTensors::new(&[motion_prior], &self.device);
-                let (output, state) =
-                    model.step(&frames, goal, &prior, self.state.take().unwrap_or_default());
-                self.state = Some(state);
-                output
-            }
-            network => {
-                let batch = NavBatch::from_samples(
-                    &[NavSample {
-                        frames: vec![frame],
-                        goal,
-                        motion_prior,
-                    }],
-                    &self.device,
-                )
-                .map_err(|e| e.to_string())?;
-                network.forward(&batch)
-            }
-        };
-        let p = predictions(output)
-            .pop()
-            .ok_or("the network returned no prediction")?;
-        Ok(Decision {
-            waypoints: p.waypoints,
-            command: p.command,
-            relative_pose: p.relative_pose,
-            reliability: p.reliability.unwrap_or_default(),
-            fusion_weights: p.fusion_weights.unwrap_or_default(),
-            bev: p.bev,
-        })
-    }
-}
 
 /// Peak resident memory of this process, from the kernel.
 fn peak_rss_mb() -> Option<f64> {
@@ -139,9 +37,8 @@ pub fn run_sequence(
             rrd.display()
         );
     }
-    let network = Network::valid(
-        &Network::load(model, device).with_context(|| format!("loading {}", model.display()))?,
-    );
+    let network =
+        Network::load(model, device).with_context(|| format!("loading {}", model.display()))?;
     let sequence = fusenav_kitti::sequence::discover_with(path, TimeCheck::Lenient)?
         .into_iter()
         .next()
@@ -149,17 +46,8 @@ pub fn run_sequence(
     let goals = sequence
         .velo_poses()
         .map(|poses| (0..poses.len()).map(|t| goal_at(&poses, t)).collect());
-    let preprocess = network.preprocess_config();
-    let mut prep = NetworkInput {
-        odometry: ScanOdometry::new(preprocess.registration.clone()),
-        preprocess,
-        goals,
-    };
-    let mut policy = StreamingNetwork {
-        network,
-        state: None,
-        device: device.clone(),
-    };
+    let mut prep = NetworkInput::new(&network, goals);
+    let mut policy = StreamingNetwork::new(&network, device);
     let frames_path = out.join("frames.jsonl");
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let partial = fusenav_core::atomic::partial_path(&frames_path);

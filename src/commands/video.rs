@@ -115,9 +115,10 @@ impl Video {
     /// Writes `NNNNNN.png` for `output`'s frame, whose scene is `scene`.
     pub fn frame(&mut self, output: &FrameOutput, scene: &Scene) -> anyhow::Result<()> {
         let decision = output.decision.as_ref();
-        if let Some(d) = decision {
-            self.history
-                .push((output.stamp_secs, d.reliability, d.fusion_weights));
+        if let Some((reliability, weights)) =
+            decision.and_then(|d| d.reliability.zip(d.fusion_weights))
+        {
+            self.history.push((output.stamp_secs, reliability, weights));
         }
         let command = decision
             .and_then(|d| Command::from_index(d.command))

@@ -1,8 +1,9 @@
 //! BEV ground truth from LiDAR when a sequence has no object labels: the
 //! scans of frames t-5..t+5 moved into the ego frame of t, a cell occupied
 //! when a return stands in it between 0.3 m and 2.0 m above the ground
-//! (static and dynamic collapse to one "occupied" class, SPEC section 3).
+//! (static and dynamic collapse to one "occupied" class, docs/targets.md).
 
+use fusenav_core::nav::SENSOR_HEIGHT_M;
 use fusenav_core::Pose;
 use fusenav_kitti::sidecar::{BevClass, BevGrid};
 use fusenav_kitti::Scan;
@@ -10,8 +11,6 @@ use nalgebra::Point3;
 
 /// Frames on each side of t whose scans are accumulated.
 pub const BEV_FRAMES_AROUND: usize = 5;
-/// Height of the KITTI Velodyne above the road, metres.
-pub const SENSOR_HEIGHT_M: f32 = 1.73;
 pub const OBSTACLE_MIN_HEIGHT_M: f32 = 0.3;
 pub const OBSTACLE_MAX_HEIGHT_M: f32 = 2.0;
 /// Returns a cell needs to count as occupied: single stray returns (rain,

@@ -1,14 +1,13 @@
-//! The targets of SPEC section 3, from the ego (Velodyne-frame) poses of a
+//! The targets of docs/targets.md, from the ego (Velodyne-frame) poses of a
 //! sequence: where the human driver actually went.
 
+use fusenav_core::nav::{RelativePose, Waypoints};
+pub use fusenav_core::nav::{HORIZON, WAYPOINTS, WAYPOINT_STRIDE};
 pub use fusenav_core::se3::{pose_from_relative_vector, relative_pose_vector};
 use fusenav_core::se3::{relative, yaw};
 use fusenav_core::Pose;
 use serde::{Deserialize, Serialize};
 
-/// Waypoints at t + 2k, k = 1..=10: about 2 s ahead at 10 Hz.
-pub const WAYPOINTS: usize = 10;
-pub const WAYPOINT_STRIDE: usize = 2;
 /// The command looks this many frames ahead.
 pub const COMMAND_HORIZON: usize = 20;
 /// Under this distance over the command horizon the command is "stop".
@@ -17,9 +16,6 @@ pub const STOP_DISTANCE_M: f64 = 1.0;
 pub const TURN_THRESHOLD_DEG: f64 = 12.0;
 /// The goal point is where the route is this far ahead along the path.
 pub const GOAL_DISTANCE_M: f64 = 30.0;
-
-/// Frames after t the targets need.
-pub const HORIZON: usize = WAYPOINTS * WAYPOINT_STRIDE;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -47,7 +43,7 @@ impl Command {
     }
 
     /// The command of a drive of `distance_m` with a heading change of
-    /// `heading_deg` over the command horizon (SPEC 3).
+    /// `heading_deg` over the command horizon (docs/targets.md).
     pub fn of_drive(distance_m: f64, heading_deg: f64) -> Self {
         if distance_m < STOP_DISTANCE_M {
             Command::Stop
@@ -73,10 +69,10 @@ impl Command {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Targets {
     /// Ego-frame (x, y) at t + 2k, metres.
-    pub waypoints: [[f32; 2]; WAYPOINTS],
+    pub waypoints: Waypoints,
     pub command: Command,
     /// dT_t = T_{t-1}^-1 T_t as (translation m, rotation vector rad).
-    pub relative_pose: [f32; 6],
+    pub relative_pose: RelativePose,
     /// Ego-frame (x, y) of the first future frame more than 30 m along the path.
     pub goal: [f32; 2],
 }

@@ -13,7 +13,8 @@ use fusenav_data::targets::{
 };
 use fusenav_data::{Command, SampleData};
 
-use crate::predictor::{Prediction, Predictor};
+use fusenav_core::nav::Decision;
+use fusenav_data::Predictor;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Baseline {
@@ -38,7 +39,7 @@ impl Baseline {
 
     /// Waypoints and command of the last frame; the relative pose estimate
     /// of t is dT_{t-1}, the motion before it.
-    pub fn predict_one(self, sample: &SampleData) -> Prediction {
+    pub fn predict_one(self, sample: &SampleData) -> Decision {
         let motions = &sample.past_motion;
         let last = motions.last().copied().unwrap_or([0.0; 6]);
         let before = if motions.len() >= 2 {
@@ -62,7 +63,7 @@ impl Baseline {
                 )
             }
         };
-        Prediction {
+        Decision {
             waypoints: std::array::from_fn(|k| positions[k]),
             command: Command::of_drive(speed * horizon, heading_deg).index(),
             relative_pose: relative_pose_vector(&pose_from_relative_vector(&before)),
@@ -81,7 +82,7 @@ impl Predictor for Baseline {
         }
     }
 
-    fn predict(&mut self, samples: &[SampleData]) -> Result<Vec<Prediction>, String> {
+    fn predict(&mut self, samples: &[SampleData]) -> Result<Vec<Decision>, String> {
         Ok(samples.iter().map(|s| self.predict_one(s)).collect())
     }
 

@@ -3,18 +3,17 @@
 //! into it, and a bird's-eye view with a BEV grid (ground truth or
 //! predicted), the points and both paths.
 
+use fusenav_core::nav::{BEV, SENSOR_HEIGHT_M};
 use fusenav_data::FrameData;
-use fusenav_kitti::sidecar::{
-    BevClass, BevGrid, BEV_CELL_M, BEV_COLS, BEV_HALF_WIDTH_M, BEV_MAX_X_M, BEV_ROWS,
-};
+use fusenav_kitti::sidecar::{BevClass, BevGrid, BEV_CELL_M, BEV_COLS, BEV_ROWS};
 use image::{Rgb, RgbImage};
 
 use crate::bev_colours::{class_colour, range_colour};
 
 pub const TRUTH: Rgb<u8> = Rgb([40, 220, 60]);
 pub const PREDICTED: Rgb<u8> = Rgb([240, 40, 40]);
-/// Where the road is, in the ego frame: the Velodyne is 1.73 m above it.
-pub const GROUND_Z_M: f32 = -1.73;
+/// Where the road is, in the ego frame.
+pub const GROUND_Z_M: f32 = -SENSOR_HEIGHT_M;
 /// Pixels a BEV cell is drawn with.
 const BEV_PIXELS_PER_CELL: u32 = 6;
 
@@ -88,7 +87,7 @@ pub fn camera_view(
 /// Pixel of ego (x, y) in the bird's-eye view (driving direction up).
 fn bev_pixel(x: f32, y: f32) -> (f32, f32) {
     let scale = BEV_PIXELS_PER_CELL as f32 / BEV_CELL_M;
-    ((BEV_HALF_WIDTH_M - y) * scale, (BEV_MAX_X_M - x) * scale)
+    ((BEV.y_max_m() - y) * scale, (BEV.x_max_m() - x) * scale)
 }
 
 /// A BEV grid, the points, both paths and the goal.

@@ -18,7 +18,8 @@ use fusenav_metrics::odometry::{
 use rand::SeedableRng;
 use serde::Serialize;
 
-use crate::predictor::{Prediction, Predictor};
+use fusenav_core::nav::Decision;
+use fusenav_data::Predictor;
 
 /// LP's window (SPEC section 4): about one second at 10 Hz.
 pub const LP_WINDOW: usize = 10;
@@ -54,7 +55,7 @@ pub struct FrameResult {
     pub fde_m: f64,
     pub command_pred: usize,
     pub command_true: usize,
-    pub prediction: Prediction,
+    pub prediction: Decision,
     pub waypoints_true: [[f32; 2]; 10],
     /// LP at this frame (W = 10 and W = 1), when the W frames before it were predicted.
     pub lp_m: Option<f64>,
@@ -237,7 +238,7 @@ pub fn evaluate(
     })
 }
 
-fn frame_result(sample: &SampleData, prediction: Prediction) -> FrameResult {
+fn frame_result(sample: &SampleData, prediction: Decision) -> FrameResult {
     let bev = prediction.bev.as_ref().map(|cells| {
         let truth: Vec<u8> = sample.bev.cells.iter().map(|&c| c as u8).collect();
         let mut iou = BevIou::default();

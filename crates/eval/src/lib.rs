@@ -9,9 +9,9 @@ pub mod charts;
 pub mod conditions;
 pub mod draw;
 pub mod evaluate;
-pub mod predictor;
 pub mod report;
 pub mod robustness;
 
 pub use evaluate::{evaluate, EvalOptions, EvalResult, FrameResult, Summary};
-pub use predictor::{Prediction, Predictor};
+pub use fusenav_core::nav::Decision;
+pub use fusenav_data::Predictor;

@@ -8,7 +8,7 @@ use std::sync::Arc;
 use fusenav_data::corrupt::Corruption;
 use fusenav_data::{SampleData, SampleSet};
 use fusenav_eval::baseline::Baseline;
-use fusenav_eval::{evaluate, EvalOptions, Prediction, Predictor};
+use fusenav_eval::{evaluate, Decision, EvalOptions, Predictor};
 use fusenav_kitti::dataset::{DatasetIndex, Part, WindowConfig};
 use fusenav_kitti::sequence::open_odometry_sequence;
 
@@ -39,7 +39,7 @@ impl Predictor for Oracle {
         format!("oracle + {} m", self.offset_m)
     }
 
-    fn predict(&mut self, samples: &[SampleData]) -> Result<Vec<Prediction>, String> {
+    fn predict(&mut self, samples: &[SampleData]) -> Result<Vec<Decision>, String> {
         Ok(samples
             .iter()
             .map(|s| {
@@ -49,7 +49,7 @@ impl Predictor for Oracle {
                         .present()
                         .map_or(0, |scan| scan.points.len()),
                 );
-                Prediction {
+                Decision {
                     waypoints: s.targets.waypoints.map(|w| [w[0], w[1] + self.offset_m]),
                     command: s.targets.command.index(),
                     relative_pose: s.targets.relative_pose,

@@ -10,7 +10,7 @@
 //!   weather, severity 0..=5 with 0 for clear, traffic density), the number
 //!   of moving objects within [`NEARBY_RADIUS_M`] of the ego, and the boxes of
 //!   cars, cyclists and pedestrians within [`OBJECT_RADIUS_M`].
-//! - `fusenav/bev/%06d.png`: the BEV ground truth of SPEC section 3, an 8-bit
+//! - `fusenav/bev/%06d.png`: the BEV ground truth (docs/targets.md), an 8-bit
 //!   grey PNG of [`BEV_ROWS`] x [`BEV_COLS`] cells, each holding a
 //!   [`BevClass`] index (0 free, 1 static obstacle, 2 dynamic obstacle).
 //!   Row 0 is the farthest ahead (x from 48 m down to 0 m as rows increase),
@@ -27,20 +27,17 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+use fusenav_core::nav::BEV;
 use image::{GrayImage, ImageFormat};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{read_text, KittiError, Result};
 
 /// Cells of the BEV grid along x (ahead), rows of its PNG.
-pub const BEV_ROWS: usize = 64;
+pub const BEV_ROWS: usize = BEV.cells;
 /// Cells of the BEV grid along y (sideways), columns of its PNG.
-pub const BEV_COLS: usize = 64;
-pub const BEV_CELL_M: f32 = 0.75;
-/// The grid covers x in [0, 48) m ahead...
-pub const BEV_MAX_X_M: f32 = BEV_ROWS as f32 * BEV_CELL_M;
-/// ...and y in [-24, 24) m sideways.
-pub const BEV_HALF_WIDTH_M: f32 = BEV_COLS as f32 * BEV_CELL_M / 2.0;
+pub const BEV_COLS: usize = BEV.cells;
+pub const BEV_CELL_M: f32 = BEV.cell_m;
 /// Moving objects nearer than this count in [`FrameRecord::dynamic_nearby`].
 pub const NEARBY_RADIUS_M: f32 = 40.0;
 /// Objects nearer than this are listed in [`FrameRecord::objects`].
@@ -153,24 +150,12 @@ impl BevClass {
 impl BevGrid {
     /// The ego-frame (x, y) of the centre of cell (row, col).
     pub fn cell_center_m(row: usize, col: usize) -> (f32, f32) {
-        (
-            BEV_MAX_X_M - (row as f32 + 0.5) * BEV_CELL_M,
-            BEV_HALF_WIDTH_M - (col as f32 + 0.5) * BEV_CELL_M,
-        )
+        BEV.cell_centre(row, col)
     }
 
     /// The cell holding ego-frame (x, y), if the grid covers it.
     pub fn cell_of(x_m: f32, y_m: f32) -> Option<(usize, usize)> {
-        let ahead = (x_m / BEV_CELL_M).floor();
-        let from_right = ((y_m + BEV_HALF_WIDTH_M) / BEV_CELL_M).floor();
-        let inside =
-            (0.0..BEV_ROWS as f32).contains(&ahead) && (0.0..BEV_COLS as f32).contains(&from_right);
-        inside.then(|| {
-            (
-                BEV_ROWS - 1 - ahead as usize,
-                BEV_COLS - 1 - from_right as usize,
-            )
-        })
+        BEV.cell_of(x_m, y_m)
     }
 
     pub fn get(&self, row: usize, col: usize) -> BevClass {

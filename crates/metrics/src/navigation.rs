@@ -7,9 +7,6 @@ use serde::Serialize;
 /// paper's "deviating less than 0.5 meters from the human-annotated path").
 pub const NA_THRESHOLD_M: f64 = 0.5;
 
-/// The navigation commands, in the order of the network's logits.
-pub const COMMANDS: [&str; 4] = ["straight", "left", "right", "stop"];
-
 /// Mean distance between predicted and true waypoints (ego x, y).
 pub fn ade(predicted: &[[f32; 2]], truth: &[[f32; 2]]) -> f64 {
     assert_eq!(predicted.len(), truth.len());

@@ -3,16 +3,15 @@
 //! motion priors into [`PriorTensors`].
 
 use burn::prelude::*;
+use fusenav_core::nav::{RelativePose, BEV};
 use fusenav_points::{
-    BEV_GRID, BEV_HISTOGRAM_CHANNELS, GEOMETRY_FEATURES, IMAGE_QUALITY_FEATURES,
-    LIDAR_QUALITY_FEATURES, POINT_FEATURES,
+    BEV_HISTOGRAM_CHANNELS, GEOMETRY_FEATURES, IMAGE_QUALITY_FEATURES, LIDAR_QUALITY_FEATURES,
+    POINT_FEATURES,
 };
 
-use fusenav_core::se3::{pose_from_relative_vector, repeated_positions};
-
 use crate::error::ModelError;
-use crate::head::{WAYPOINTS, WAYPOINT_STRIDE};
 use crate::input::{FrameInput, NavSample, IMAGE_HEIGHT, IMAGE_WIDTH};
+use crate::prior::PriorTensors;
 
 /// One set-abstraction level of every frame.
 #[derive(Clone, Debug)]
@@ -65,46 +64,6 @@ pub struct NavBatch {
     pub prior: PriorTensors,
 }
 
-/// The motion prior of each sample's last frame.
-#[derive(Clone, Debug)]
-pub struct PriorTensors {
-    /// `[B, 6]` relative pose vector; zeros where there is none.
-    pub motion: Tensor<2>,
-    /// `[B, 1]` 1 where there is one.
-    pub present: Tensor<2>,
-    /// `[B, 10, 2]` ego metres: the waypoints of keeping that motion
-    /// (constant velocity); zeros where there is none.
-    pub waypoints: Tensor<3>,
-}
-
-impl PriorTensors {
-    pub fn new(priors: &[Option<[f32; 6]>], device: &Device) -> Self {
-        let b = priors.len();
-        let motion: Vec<f32> = priors.iter().flat_map(|p| p.unwrap_or([0.0; 6])).collect();
-        let present: Vec<f32> = priors
-            .iter()
-            .map(|p| if p.is_some() { 1.0 } else { 0.0 })
-            .collect();
-        let waypoints: Vec<f32> = priors
-            .iter()
-            .flat_map(|p| match p {
-                Some(motion) => repeated_positions(
-                    &pose_from_relative_vector(motion),
-                    WAYPOINT_STRIDE,
-                    WAYPOINTS,
-                ),
-                None => vec![[0.0; 2]; WAYPOINTS],
-            })
-            .flatten()
-            .collect();
-        Self {
-            motion: floats(motion, [b, 6], device),
-            present: floats(present, [b, 1], device),
-            waypoints: floats(waypoints, [b, WAYPOINTS, 2], device),
-        }
-    }
-}
-
 impl NavBatch {
     /// Stacks samples that all have the same number of frames and the same
     /// preprocessing sizes.
@@ -118,7 +77,7 @@ impl NavBatch {
         }
         let frames: Vec<&FrameInput> = samples.iter().flat_map(|s| &s.frames).collect();
         let goal: Vec<f32> = samples.iter().flat_map(|s| s.goal).collect();
-        let priors: Vec<Option<[f32; 6]>> = samples.iter().map(|s| s.motion_prior).collect();
+        let priors: Vec<Option<RelativePose>> = samples.iter().map(|s| s.motion_prior).collect();
         Ok(Self {
             frames: FrameTensors::from_frames(&frames, device)?,
             batch: samples.len(),
@@ -221,7 +180,7 @@ impl FrameTensors {
                 }
             })
             .collect();
-        let cells = BEV_GRID.cells;
+        let cells = BEV.cells;
         Ok(Self {
             images: floats(
                 gather(&|fr, out| out.extend_from_slice(&fr.image)),

@@ -4,18 +4,17 @@
 
 use burn::prelude::*;
 use burn::tensor::IndexingUpdateOp;
-use fusenav_points::BEV_GRID;
+use fusenav_core::nav::{BEV, SENSOR_HEIGHT_M};
 
 /// Cells a side of the fused BEV map (3 m cells over the 48 m grid); the
 /// head upsamples it to the 64 x 64 output.
 pub const BEV_FEATURE_CELLS: usize = 16;
-/// The road under the Velodyne (mounted 1.73 m above it), where the image
-/// is sampled for each BEV cell.
-const GROUND_Z_M: f32 = -1.73;
+/// The road under the Velodyne, where the image is sampled for each BEV cell.
+const GROUND_Z_M: f32 = -SENSOR_HEIGHT_M;
 
 /// `[F, 256, 3]` points on the road at the centre of each BEV feature cell.
 pub(crate) fn ground_cells(frames: usize, device: &Device) -> Tensor<3> {
-    let grid = BEV_GRID.with_cells(BEV_FEATURE_CELLS);
+    let grid = BEV.with_cells(BEV_FEATURE_CELLS);
     let cells = BEV_FEATURE_CELLS * BEV_FEATURE_CELLS;
     let xyz: Vec<f32> = (0..cells)
         .flat_map(|c| {
@@ -39,7 +38,7 @@ pub(crate) fn scatter_to_cells(
 ) -> (Tensor<3>, Tensor<2>) {
     let [f, m, c] = features.dims();
     let device = features.device();
-    let grid = BEV_GRID.with_cells(BEV_FEATURE_CELLS);
+    let grid = BEV.with_cells(BEV_FEATURE_CELLS);
     let cells = BEV_FEATURE_CELLS * BEV_FEATURE_CELLS;
     // One spare slot per frame collects the points outside the grid.
     let slots = cells + 1;

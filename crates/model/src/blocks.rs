@@ -59,17 +59,28 @@ impl ConvNorm {
         }
         // Inference: the batch norm folded into the convolution's weights
         // and a bias, one pass over the output where the norm made four.
-        let norm = &self.norm;
-        let scale = norm.gamma.val() / (norm.running_var.value() + norm.epsilon).sqrt();
-        let bias = norm.beta.val() - norm.running_mean.value() * scale.clone();
-        let [channels_out, ..] = self.conv.weight.dims();
-        let weight = self.conv.weight.val() * scale.reshape([channels_out, 1, 1, 1]);
-        let y = if self.kernel > 1 {
+        let (weight, bias) = self.folded();
+        let [channels_out, ..] = weight.dims();
+        let y = if self.kernel > 1 && runs_on_host(&x.device()) {
             im2col_conv(x, weight, self.stride)
         } else {
             self.convolve(x, weight)
         };
         y + bias.reshape([1, channels_out, 1, 1])
+    }
+
+    /// The batch norm folded into the convolution: its weights scaled per
+    /// output channel, and a bias. Tensor operations only, on any device.
+    ///
+    /// # Shapes
+    /// `-> ([C_out, C_in, k, k], [C_out])`
+    fn folded(&self) -> (Tensor<4>, Tensor<1>) {
+        let norm = &self.norm;
+        let scale = norm.gamma.val() / (norm.running_var.value() + norm.epsilon).sqrt();
+        let bias = norm.beta.val() - norm.running_mean.value() * scale.clone();
+        let [channels_out, ..] = self.conv.weight.dims();
+        let weight = self.conv.weight.val() * scale.reshape([channels_out, 1, 1, 1]);
+        (weight, bias)
     }
 
     fn convolve(&self, x: Tensor<4>, weight: Tensor<4>) -> Tensor<4> {
@@ -100,6 +111,12 @@ impl ConvNorm {
     }
 }
 
+/// Whether `device` is the flex CPU backend: plain-Rust paths read tensors
+/// with `into_data`, which on a GPU copies them to the host and back.
+fn runs_on_host(device: &Device) -> bool {
+    *device == Device::flex()
+}
+
 /// Output length of a "same"-padded convolution of `k` taps at `stride`
 /// over `size` inputs.
 fn same_output_size(size: usize, k: usize, stride: usize) -> usize {
@@ -114,7 +131,8 @@ fn same_output_size(size: usize, k: usize, stride: usize) -> usize {
 /// runtime's network worker) the image branch went from 9.0-10.0 to
 /// 6.0-6.5 ms and the streaming step on sequence 09 from 14.6-15.0 to
 /// 11.7-12.2 ms p50 (measured 2026-12-13). Building the columns on rayon
-/// threads gained nothing there and is left out.
+/// threads gained nothing there and is left out. For tensors in host
+/// memory only ([`runs_on_host`]).
 ///
 /// # Shapes
 /// `x [N, C, H, W]`, `weight [C_out, C, k, k]` -> `[N, C_out, H / stride, W / stride]` (rounded up)
@@ -343,7 +361,9 @@ mod tests {
     }
 
     /// The fast paths and the batch norm folded into the convolution, at
-    /// inference, against the backend's convolution and batch norm.
+    /// inference, against the backend's convolution and batch norm; and the
+    /// route taken off the host (the folded batch norm, no plain-Rust
+    /// im2col), computed here on the CPU.
     #[test]
     fn the_fast_paths_compute_the_backend_convolution() {
         let device = Device::flex();
@@ -367,10 +387,15 @@ mod tests {
                 burn::tensor::Distribution::Default,
                 &device,
             );
+            assert!(runs_on_host(&x.device()));
             let fast = block.forward(x.clone());
+            let (weight, bias) = block.folded();
+            let off_host = block.convolve(x.clone(), weight) + bias.reshape([1, 5, 1, 1]);
             let reference = block.norm.forward(block.conv.forward(x));
             assert_eq!(fast.dims(), reference.dims());
-            assert!(max_difference(fast, reference) < 1e-5);
+            assert_eq!(off_host.dims(), reference.dims());
+            assert!(max_difference(fast, reference.clone()) < 1e-5);
+            assert!(max_difference(off_host, reference) < 1e-5);
         }
     }
 }

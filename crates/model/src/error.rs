@@ -16,4 +16,14 @@ pub enum ModelError {
     Config(String),
     #[error("resizing the image: {0}")]
     Image(String),
+    #[error("no calibration to project the points with")]
+    NoCalibration,
+    #[error("sequence {sequence} frame {frame}: {source}")]
+    Frame {
+        sequence: String,
+        frame: usize,
+        source: Box<ModelError>,
+    },
+    #[error("unknown variant `{name}`; known: {known}")]
+    UnknownVariant { name: String, known: String },
 }

@@ -16,33 +16,15 @@ use burn::nn::interpolate::{Interpolate2d, Interpolate2dConfig};
 use burn::nn::{Gru, GruConfig, Linear, LinearConfig, PaddingConfig2d};
 use burn::prelude::*;
 use burn::tensor::activation::relu;
-use fusenav_points::BEV_GRID;
+use fusenav_core::nav::{BEV, BEV_CLASSES, COMMANDS, POSE_DOF, WAYPOINTS};
 
-use crate::batch::PriorTensors;
 use crate::blocks::{ConvNorm, ConvNormConfig, Mlp, MlpConfig};
+use crate::prior::{
+    pose_on_prior, prior_features, waypoints_on_prior, PriorTensors, PRIOR_FEATURES,
+};
 
-pub const WAYPOINTS: usize = 10;
-/// {straight, left, right, stop}.
-pub const COMMANDS: usize = 4;
-/// Translation (3) and rotation vector (3).
-pub const POSE_DOF: usize = 6;
-/// {free, static obstacle, dynamic obstacle}.
-pub const BEV_CLASSES: usize = 3;
-/// Goals are about 30 m away (SPEC 2): this scales them to about 1.
+/// Goals are about 30 m away (docs/targets.md): this scales them to about 1.
 pub(crate) const GOAL_SCALE_M: f64 = 30.0;
-/// Frames between waypoints (SPEC 3: t + 2k).
-pub const WAYPOINT_STRIDE: usize = 2;
-/// Waypoints are 0.2 s apart: a step of 2 m is 36 km/h. The scale of a
-/// waypoint step without a prior, of a correction to it with one.
-const WAYPOINT_STEP_M: f32 = 2.0;
-const WAYPOINT_CORRECTION_M: f32 = 0.5;
-/// The same for the relative pose (its own units: metres and radians).
-const POSE_CORRECTION: f32 = 0.1;
-/// Scales of the prior as a head input: about a frame's travel and turn.
-const PRIOR_TRANSLATION_M: f32 = 2.0;
-const PRIOR_ROTATION_RAD: f32 = 0.05;
-/// Width of [`prior_features`].
-pub const PRIOR_FEATURES: usize = 7;
 /// Width of the prior's embedding in the trunk input.
 const PRIOR_EMBEDDING: usize = 32;
 
@@ -110,43 +92,6 @@ impl HeadConfig {
             bev_context: linear(dim),
             bev_decoder: BevDecoderConfig::new(dim, self.bev_channels).init(device),
         }
-    }
-}
-
-/// The motion prior as the head reads it: `[B, 7]` scaled motion and presence.
-pub fn prior_features(prior: &PriorTensors) -> Tensor<2> {
-    let [b, _] = prior.motion.dims();
-    let motion = prior.motion.clone();
-    let translation = motion.clone().slice([0..b, 0..3]) / PRIOR_TRANSLATION_M;
-    let rotation = motion.slice([0..b, 3..6]) / PRIOR_ROTATION_RAD;
-    Tensor::cat(vec![translation, rotation, prior.present.clone()], 1)
-}
-
-/// Waypoints from per-step outputs `[B, 10, 2]`: with a prior, its
-/// extrapolation plus the cumulated corrections; without, the cumulated
-/// steps (per sample, by the prior's presence).
-pub fn waypoints_on_prior(steps: Tensor<3>, prior: Option<&PriorTensors>) -> Tensor<3> {
-    match prior {
-        Some(prior) => {
-            let [b, _] = prior.present.dims();
-            let present = prior.present.clone().reshape([b, 1, 1]);
-            let scale =
-                present.clone() * (WAYPOINT_CORRECTION_M - WAYPOINT_STEP_M) + WAYPOINT_STEP_M;
-            prior.waypoints.clone() + (steps * scale).cumsum(1)
-        }
-        None => (steps * WAYPOINT_STEP_M).cumsum(1),
-    }
-}
-
-/// The relative pose from the head's output `[B, 6]`: the prior plus a
-/// small correction where there is one, the output itself where not.
-pub fn pose_on_prior(output: Tensor<2>, prior: Option<&PriorTensors>) -> Tensor<2> {
-    match prior {
-        Some(prior) => {
-            let scale = prior.present.clone() * (POSE_CORRECTION - 1.0) + 1.0;
-            prior.motion.clone() + output * scale
-        }
-        None => output,
     }
 }
 
@@ -245,8 +190,8 @@ impl BevDecoderConfig {
             classify: Conv2dConfig::new([self.channels / 2, BEV_CLASSES], [3, 3])
                 .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
                 .init(device),
-            up_half: interpolate(BEV_GRID.cells / 2),
-            up_full: interpolate(BEV_GRID.cells),
+            up_half: interpolate(BEV.cells / 2),
+            up_full: interpolate(BEV.cells),
         }
     }
 }

@@ -3,16 +3,17 @@
 //! inference sample of `T` frames with its goal and motion prior
 //! ([`NavSample`]); `batch` turns samples into tensors.
 
-use fusenav_core::se3::relative_pose_vector;
+use fusenav_core::nav::RelativePose;
 use fusenav_core::{ImageSize, Projection};
+use fusenav_data::{FrameData, SampleData};
 use fusenav_kitti::Scan;
 use fusenav_points::{
-    preprocess, register_scans, ImageQuality, PreparedPoints, PreprocessConfig, RegistrationConfig,
-    IMAGE_QUALITY_FEATURES,
+    preprocess, ImageQuality, PreparedPoints, PreprocessConfig, IMAGE_QUALITY_FEATURES,
 };
 use image::RgbImage;
 
 use crate::error::ModelError;
+use crate::prior::motion_prior;
 
 pub const IMAGE_WIDTH: usize = 416;
 pub const IMAGE_HEIGHT: usize = 128;
@@ -70,6 +71,20 @@ impl FrameInput {
             points,
         })
     }
+
+    /// [`FrameInput::from_sensors`] of a decoded frame, with its projection.
+    pub fn from_frame(
+        frame: &FrameData,
+        preprocess_config: &PreprocessConfig,
+    ) -> Result<Self, ModelError> {
+        let projection = frame.projection.ok_or(ModelError::NoCalibration)?;
+        Self::from_sensors(
+            frame.image.present(),
+            frame.scan.present(),
+            &projection,
+            preprocess_config,
+        )
+    }
 }
 
 /// The image at the network's input size with a triangle filter as wide as
@@ -125,18 +140,42 @@ pub struct NavSample {
     pub goal: [f32; 2],
     /// The LiDAR odometry of the last frame ([`motion_prior`]), None where
     /// it has none (first frame, a scan missing, no match).
-    pub motion_prior: Option<[f32; 6]>,
+    pub motion_prior: Option<RelativePose>,
 }
 
-/// The motion prior of a frame: its scan registered onto the previous
-/// frame's, as a relative pose vector `dT = T_prev^-1 * T_curr`
-/// (translation, rotation vector). None when a scan is missing or the two
-/// do not match.
-pub fn motion_prior(
-    previous: Option<&Scan>,
-    current: Option<&Scan>,
-    config: &RegistrationConfig,
-) -> Option<[f32; 6]> {
-    register_scans(&previous?.points, &current?.points, config)
-        .map(|r| relative_pose_vector(&r.motion))
+impl NavSample {
+    /// The network input of a sample: its last `steps` frames prepared as
+    /// the runtime prepares a streamed frame, the goal of its targets, and
+    /// the motion prior of its last two scans.
+    pub fn from_sample(
+        sample: &SampleData,
+        steps: usize,
+        preprocess_config: &PreprocessConfig,
+    ) -> Result<Self, ModelError> {
+        let frame_error = |frame: &FrameData, e: ModelError| ModelError::Frame {
+            sequence: sample.sequence.clone(),
+            frame: frame.index,
+            source: Box::new(e),
+        };
+        let history = &sample.history[sample.history.len().saturating_sub(steps)..];
+        let frames = history
+            .iter()
+            .map(|frame| {
+                FrameInput::from_frame(frame, preprocess_config).map_err(|e| frame_error(frame, e))
+            })
+            .collect::<Result<_, _>>()?;
+        let motion_prior = match &sample.history[..] {
+            [.., previous, current] => motion_prior(
+                previous.scan.present(),
+                current.scan.present(),
+                &preprocess_config.registration,
+            ),
+            _ => None,
+        };
+        Ok(Self {
+            frames,
+            goal: sample.targets.goal,
+            motion_prior,
+        })
+    }
 }

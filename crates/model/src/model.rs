@@ -5,7 +5,7 @@
 
 use burn::prelude::*;
 
-use crate::batch::{FrameTensors, NavBatch, PriorTensors};
+use crate::batch::{FrameTensors, NavBatch};
 use crate::config::FusionNetConfig;
 use crate::error::ModelError;
 use crate::fusion::{BranchDims, CrossModalFusion, FusedFrame};
@@ -13,6 +13,7 @@ use crate::head::DecisionHead;
 use crate::image_branch::{ImageBranch, ImageFeatures};
 use crate::output::{NavModel, NavOutput};
 use crate::point_branch::{PointBranch, PointFeatures};
+use crate::prior::PriorTensors;
 use crate::temporal::{TemporalModule, TemporalState};
 
 #[derive(Module, Debug)]
@@ -24,10 +25,10 @@ pub struct FusionNet {
     pub head: DecisionHead,
 }
 
-/// The streaming state of a [`FusionNet`] (None before the first frame).
+/// The streaming state of a [`FusionNet`] (default before the first frame).
 #[derive(Clone, Debug, Default)]
 pub struct StreamState {
-    temporal: Option<TemporalState>,
+    temporal: TemporalState,
 }
 
 impl FusionNetConfig {
@@ -146,8 +147,9 @@ impl FusionNet {
         NavOutput::new(head, current.reliability, current.fusion_weights)
     }
 
-    /// The streaming form: one new frame per sample, the state carried over.
-    /// On the frames of a window it gives what [`FusionNet::forward`] gives.
+    /// The streaming form: one new frame per sample, the last frames'
+    /// features carried over. At every frame it gives what
+    /// [`FusionNet::forward`] gives on the window of the last `T` frames.
     ///
     /// # Shapes
     /// `frames` of `B` samples (one each), `goal [B, 2]`, `prior` of `B` ->
@@ -164,9 +166,9 @@ impl FusionNet {
             Some(module) => {
                 let tokens = module.tokens(fused.bev.clone());
                 let (context, next) = module.step(fused.global.clone(), tokens, state.temporal);
-                (Some(context), Some(next))
+                (Some(context), next)
             }
-            None => (None, None),
+            None => (None, TemporalState::default()),
         };
         let head = self
             .head

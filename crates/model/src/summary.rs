@@ -15,6 +15,7 @@ use burn::prelude::*;
 
 use crate::batch::NavBatch;
 use crate::model::{FusionNet, StreamState};
+use crate::temporal::TemporalState;
 
 /// Live and peak bytes of an allocator.
 pub trait AllocationProbe {
@@ -158,9 +159,16 @@ pub fn summarize(
             .fusion
             .forward(image.as_ref(), points.as_ref(), &frames)
     });
+    // A stream in its steady state: the window holds the previous frames.
+    let warm = model.temporal.as_ref().map(|t| {
+        (1..t.steps).fold(TemporalState::default(), |state, _| {
+            t.step(fused.global.clone(), t.tokens(fused.bev.clone()), state)
+                .1
+        })
+    });
     let (temporal_ms, temporal_bytes, context) = measure(repeats, probe, || {
-        model.temporal.as_ref().map(|t| {
-            t.step(fused.global.clone(), t.tokens(fused.bev.clone()), None)
+        model.temporal.as_ref().zip(warm.clone()).map(|(t, state)| {
+            t.step(fused.global.clone(), t.tokens(fused.bev.clone()), state)
                 .0
         })
     });

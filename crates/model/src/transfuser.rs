@@ -14,16 +14,15 @@ use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
 use burn::tensor::activation::relu;
 use burn::tensor::module::adaptive_avg_pool2d;
+use fusenav_core::nav::{COMMANDS, POSE_DOF};
 use fusenav_points::BEV_HISTOGRAM_CHANNELS;
 
 use crate::batch::NavBatch;
 use crate::blocks::{ConvNorm, ConvNormConfig, ResidualBlock, ResidualBlockConfig};
-use crate::head::{
-    pose_on_prior, prior_features, waypoints_on_prior, BevDecoder, BevDecoderConfig, HeadOutput,
-    WaypointDecoder, COMMANDS, GOAL_SCALE_M, POSE_DOF, PRIOR_FEATURES,
-};
+use crate::head::{BevDecoder, BevDecoderConfig, HeadOutput, WaypointDecoder, GOAL_SCALE_M};
 use crate::input::{IMAGE_HEIGHT, IMAGE_WIDTH};
 use crate::output::{NavModel, NavOutput};
+use crate::prior::{pose_on_prior, prior_features, waypoints_on_prior, PRIOR_FEATURES};
 
 /// Tokens each stream is pooled to before a fusion Transformer.
 const IMAGE_ANCHORS: [usize; 2] = [4, 13];

@@ -85,7 +85,7 @@ fn bench(c: &mut Criterion) {
         );
     }
     // The runtime's path: every scan of the drive streamed through the
-    // odometry (downsampling, constant-velocity guess, adaptive threshold).
+    // odometry (each scan downsampled once, registered from no motion).
     let drive = root.join("raw/2011_09_26/2011_09_26_drive_unknown_sync/velodyne_points/data");
     let scans: Vec<_> = (0..20)
         .filter_map(|k| read_scan(&drive.join(format!("{k:010}.bin"))).ok())

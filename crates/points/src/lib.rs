@@ -20,7 +20,7 @@ pub mod registration;
 pub mod sampler;
 
 pub use ball_query::{ball_query, Neighbourhoods};
-pub use bev::{BevGrid, BEV_GRID, BEV_HISTOGRAM_CHANNELS};
+pub use bev::{BevGeometry, BEV, BEV_HISTOGRAM_CHANNELS};
 pub use error::PointsError;
 pub use fps::farthest_point_sampling;
 pub use local_frame::{EGO_OFFSET_FEATURES, GEOMETRY_FEATURES};

@@ -6,7 +6,7 @@
 use fusenav_kitti::VeloPoint;
 
 use crate::ball_query::{ball_query, Neighbourhoods};
-use crate::bev::BEV_GRID;
+use crate::bev::{histogram, BEV};
 use crate::error::PointsError;
 use crate::fps::farthest_point_sampling;
 use crate::grid::Xyz;
@@ -141,7 +141,7 @@ pub fn preprocess(
     config.validate()?;
     let cropped = crop(scan, config.min_range_m, config.max_range_m);
     let quality = LidarQuality::measure(&cropped);
-    let bev_histogram = BEV_GRID.histogram(cropped.iter().map(VeloPoint::xyz));
+    let bev_histogram = histogram(&BEV, cropped.iter().map(VeloPoint::xyz));
     let all_xyz: Vec<Xyz> = cropped.iter().map(VeloPoint::xyz).collect();
     let kept = sample(&all_xyz, &config.sampler);
     let budget = config.sampler.budget;

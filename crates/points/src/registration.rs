@@ -286,21 +286,14 @@ pub fn register(
     })
 }
 
-/// Scan-to-scan odometry over a stream, as KISS-ICP runs it: each scan is
-/// registered onto the last one seen, from the constant-velocity guess and
-/// within a threshold of three sigma of how far that guess has been off
-/// (KISS-ICP's adaptive threshold). On the real fixture drive that starts
-/// the ICP at its final threshold and halves its iterations.
+/// Scan-to-scan odometry over a stream: each scan registered onto the last
+/// one seen from no motion, as [`register_scans`] registers a pair, so that a
+/// streamed frame gets the motion prior that training and evaluation compute
+/// for it. The stream only saves downsampling the previous scan again.
 pub struct ScanOdometry {
     config: RegistrationConfig,
     /// The last scan seen, downsampled as the next target, and its frame.
     previous: Option<(usize, RegistrationTarget)>,
-    /// The last registered motion of one frame.
-    velocity: Pose,
-    /// Of the guesses' errors (metres at the range limit, as
-    /// `record_guess_error` measures them): sum of squares and count.
-    guess_error_sse: f64,
-    guesses: usize,
 }
 
 impl ScanOdometry {
@@ -308,15 +301,12 @@ impl ScanOdometry {
         Self {
             config,
             previous: None,
-            velocity: Pose::identity(),
-            guess_error_sse: 0.0,
-            guesses: 0,
         }
     }
 
-    /// The mean motion of one frame (`dT` of SPEC 3) from the last scan seen
-    /// to this one, frame `index`; None for the first scan, a scan that does
-    /// not register, or an index not after the last one.
+    /// The mean motion of one frame (`dT` of docs/targets.md) from the last
+    /// scan seen to this one, frame `index`; None for the first scan, a scan
+    /// that does not register, or an index not after the last one.
     pub fn next(&mut self, index: usize, scan: &[VeloPoint]) -> Option<Pose> {
         let DownsampledScan {
             target: current,
@@ -324,44 +314,19 @@ impl ScanOdometry {
         } = DownsampledScan::new(scan, &self.config);
         let (previous_index, mut target) = self.previous.replace((index, current))?;
         let gap = index.checked_sub(previous_index).filter(|&g| g > 0)?;
-        let guess = se3::exp(&(se3::log(&self.velocity) * gap as f64));
-        // Over a gap the constant-velocity model is less certain.
-        let widest = self.config.max_correspondence_m;
-        let first = if gap == 1 { self.threshold_m() } else { widest };
-        // A guess too far off for the adaptive threshold gets the widest.
-        let found = std::iter::once(first)
-            .chain((first < widest).then_some(widest))
-            .find_map(|threshold| register(&mut target, &source, guess, threshold, &self.config))?
-            .motion;
-        if gap == 1 {
-            self.record_guess_error(&guess, &found);
-        }
-        self.velocity = se3::exp(&(se3::log(&found) / gap as f64));
-        Some(self.velocity)
-    }
-
-    /// How far the guess put a point at the range limit from where the
-    /// registration put it (KISS-ICP's model deviation).
-    fn record_guess_error(&mut self, guess: &Pose, found: &Pose) {
-        let deviation = guess.inverse() * found;
-        let rotation =
-            2.0 * f64::from(self.config.max_range_m) * (deviation.rotation.angle() / 2.0).sin();
-        let error = deviation.translation.vector.norm() + rotation;
-        self.guess_error_sse += error * error;
-        self.guesses += 1;
-    }
-
-    /// Three sigma of the guesses' errors, within the configured range; the
-    /// widest threshold before any guess was checked.
-    fn threshold_m(&self) -> f32 {
-        if self.guesses == 0 {
-            return self.config.max_correspondence_m;
-        }
-        let sigma = (self.guess_error_sse / self.guesses as f64).sqrt() as f32;
-        (3.0 * sigma).clamp(
-            self.config.min_correspondence_m,
+        let found = register(
+            &mut target,
+            &source,
+            Pose::identity(),
             self.config.max_correspondence_m,
-        )
+            &self.config,
+        )?
+        .motion;
+        Some(if gap == 1 {
+            found
+        } else {
+            se3::exp(&(se3::log(&found) / gap as f64))
+        })
     }
 }
 

@@ -77,8 +77,8 @@ fn errors_against(truth: &[Pose], found: &[(usize, Pose)]) -> (f64, f64) {
 }
 
 /// Generated drives have ground truth: one-frame motions come within
-/// centimetres of it, registered pair by pair from no motion and streamed
-/// as the runtime does (constant-velocity guess, adaptive threshold).
+/// centimetres of it, registered pair by pair from no motion; streamed as
+/// the runtime does, the same motions to the bit.
 #[test]
 fn generated_scans_register_to_their_ground_truth() {
     let dir = tempfile::tempdir().unwrap();
@@ -92,6 +92,13 @@ fn generated_scans_register_to_their_ground_truth() {
         .filter_map(|k| odometry.next(k, &scans[k].points).map(|m| (k, m)))
         .collect();
     assert_eq!(streamed.len(), scans.len() - 1);
+    for ((k, pair), (_, stream)) in pairs.iter().zip(&streamed) {
+        assert_eq!(
+            pair.to_homogeneous(),
+            stream.to_homogeneous(),
+            "frame {k}: the streamed prior is not the pair's"
+        );
+    }
     for (name, found) in [("pairs", pairs), ("streamed", streamed)] {
         let (mean, worst) = errors_against(&truth, &found);
         eprintln!("{name}: mean {mean:.4} m, worst {worst:.4} m");

@@ -10,6 +10,7 @@
 use std::sync::mpsc::{sync_channel, SyncSender, TrySendError};
 use std::time::{Duration, Instant};
 
+use fusenav_core::nav::Decision;
 use fusenav_core::Pose;
 use fusenav_data::targets::pose_from_relative_vector;
 use fusenav_data::FrameData;
@@ -17,7 +18,7 @@ use fusenav_kitti::sequence::{colour_projection, Sequence};
 use fusenav_kitti::Observation;
 use serde::Serialize;
 
-use crate::policy::{Decision, Policy, Preprocess};
+use crate::policy::{Policy, Preprocess};
 use crate::stats::{percentiles, Percentiles};
 
 #[derive(Clone, Debug)]

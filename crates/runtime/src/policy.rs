@@ -1,25 +1,8 @@
 //! What the runtime drives: a preprocessing step that may run on another
 //! thread, and a stateful policy that turns a prepared frame into a decision.
 
+use fusenav_core::nav::Decision;
 use fusenav_data::FrameData;
-
-/// A decision for one frame, in the ego frame of that frame.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
-pub struct Decision {
-    pub waypoints: [[f32; 2]; 10],
-    /// Index into {straight, left, right, stop}.
-    pub command: usize,
-    /// dT_t = T_{t-1}^-1 T_t: translation (m), rotation vector (rad).
-    pub relative_pose: [f32; 6],
-    /// (camera, LiDAR).
-    pub reliability: [f32; 2],
-    /// (camera, LiDAR).
-    pub fusion_weights: [f32; 2],
-    /// The predicted BEV classes (`fusenav_kitti::sidecar` layout), for the
-    /// pictures of `--video`; too bulky for the JSON lines.
-    #[serde(skip)]
-    pub bev: Option<Vec<u8>>,
-}
 
 /// Turns a decoded frame into what the policy reads. Runs on the
 /// sensor thread, so it must be sendable there.

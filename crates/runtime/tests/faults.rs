@@ -42,8 +42,8 @@ impl Policy for Forward {
             waypoints: std::array::from_fn(|k| [2.0 * (k + 1) as f32, 0.0]),
             command: 0,
             relative_pose: [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            reliability: weights,
-            fusion_weights: weights,
+            reliability: Some(weights),
+            fusion_weights: Some(weights),
             bev: None,
         })
     }

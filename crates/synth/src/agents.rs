@@ -8,8 +8,8 @@ use rand::{Rng, RngCore};
 
 use crate::geometry::{Shape, V3};
 use crate::materials::{Material, Rgb};
+use crate::objects::{AgentState, Primitive};
 use crate::road::{RoadNetwork, PROFILE};
-use crate::scene::{AgentState, Primitive};
 
 /// Agents get ids from here on; static scenery ids stay below.
 pub const FIRST_AGENT_ID: u32 = 1_000_000;

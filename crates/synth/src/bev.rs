@@ -9,7 +9,8 @@ use fusenav_kitti::sidecar::{
 
 use crate::camera::world_from_ego;
 use crate::geometry::V3;
-use crate::scene::{AgentState, FrameScene};
+use crate::objects::AgentState;
+use crate::scene::FrameScene;
 
 /// Obstacles are what stands between these heights above the ground.
 const OBSTACLE_LOW_M: f32 = 0.3;

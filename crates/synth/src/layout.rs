@@ -8,8 +8,9 @@ use rand::{Rng, RngCore};
 use crate::agents::{car_primitives, CAR_COLOURS, CAR_SIZE};
 use crate::geometry::{Shape, V3};
 use crate::materials::{Material, Rgb, BURIED_M};
+use crate::objects::Primitive;
 use crate::road::{Road, RoadNetwork, Zone, CURB_HEIGHT_M, CURB_WIDTH_M, PROFILE};
-use crate::scene::{ParkedCar, Primitive};
+use crate::scene::ParkedCar;
 
 /// A turn sharper than this over [`TURN_WINDOW_M`] either side is a junction.
 const JUNCTION_TURN_RAD: f32 = 0.9;

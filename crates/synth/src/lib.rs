@@ -12,6 +12,7 @@
 //! ray-cast it ([`bvh`], [`geometry`], [`road`] for the ground) under
 //! [`light`] and [`weather`], [`bev`] derives the ground truth, and
 //! [`writer`] stores it all; [`generate`] runs a whole config, resumably.
+//! [`objects`] holds the shape and agent-state types these share.
 
 pub mod agents;
 pub mod bev;
@@ -27,6 +28,7 @@ pub mod lidar;
 pub mod light;
 pub mod materials;
 pub mod noise;
+pub mod objects;
 pub mod road;
 pub mod scene;
 pub mod sequence;

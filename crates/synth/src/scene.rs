@@ -2,30 +2,15 @@
 //! agents with their own trajectories), and its state at one frame: the
 //! agents' shapes at that time in a small BVH of their own.
 
-use fusenav_kitti::sidecar::ObjectClass;
-
 use crate::agents::Agent;
-use crate::bvh::{Bvh, HasShape};
-use crate::geometry::{Ray, Shape, ShapeHit, V3};
-use crate::materials::{ground_surface, Conditions, Material, Surface};
+use crate::bvh::Bvh;
+use crate::geometry::{Ray, ShapeHit, V3};
+use crate::materials::{ground_surface, Conditions, Surface};
+use crate::objects::{AgentState, Primitive};
 use crate::road::{RoadNetwork, RoadSample};
 
 /// Object id of the ground and the sky in id buffers.
 pub const NO_OBJECT: u32 = 0;
-
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Primitive {
-    pub shape: Shape,
-    pub material: Material,
-    /// The object this shape belongs to (several shapes make one car).
-    pub object: u32,
-}
-
-impl HasShape for Primitive {
-    fn shape(&self) -> &Shape {
-        &self.shape
-    }
-}
 
 /// A parked car: listed in the sidecar like the moving ones.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -44,18 +29,6 @@ pub struct World {
     pub lamps: Vec<V3>,
     pub parked: Vec<ParkedCar>,
     pub agents: Vec<Agent>,
-}
-
-/// One agent's state at a frame time, in the world frame.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct AgentState {
-    pub id: u32,
-    pub class: ObjectClass,
-    /// Centre of the box.
-    pub center: V3,
-    pub size: V3,
-    pub yaw: f32,
-    pub velocity: V3,
 }
 
 pub enum HitKind<'a> {

@@ -16,8 +16,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::error::{Result, SynthError};
 use crate::geometry::V3;
 
-/// Height of KITTI's Velodyne above the road.
-pub const SENSOR_HEIGHT_M: f32 = 1.73;
+use fusenav_core::nav::SENSOR_HEIGHT_M;
 /// Frames of the source trajectory before and after a slice that still shape the road.
 const ROAD_MARGIN_FRAMES: usize = 150;
 /// Extra road beyond each end of the drive, metres.

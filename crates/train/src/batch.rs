@@ -1,12 +1,11 @@
-//! From a loaded sample to what the network and the losses read: every
-//! history frame preprocessed into a `FrameInput` and the motion prior
-//! registered (on a loader thread), the targets kept as plain numbers until
-//! the batch is stacked into tensors.
+//! From a loaded sample to what the network and the losses read: the
+//! network input prepared on a loader thread, the targets kept as plain
+//! numbers until the batch is stacked into tensors.
 
 use burn::prelude::*;
+use fusenav_core::nav::{RelativePose, Waypoints, POSE_DOF, WAYPOINTS};
 use fusenav_data::SampleData;
-use fusenav_model::input::motion_prior;
-use fusenav_model::{FrameInput, NavSample};
+use fusenav_model::{ModelError, NavSample};
 use fusenav_points::PreprocessConfig;
 
 /// A sample ready for a step: the network input and its targets.
@@ -24,61 +23,36 @@ pub fn split(prepared: Vec<Prepared>) -> (Vec<NavSample>, Vec<TargetData>) {
 
 #[derive(Clone, Debug)]
 pub struct TargetData {
-    pub waypoints: [[f32; 2]; 10],
+    pub waypoints: Waypoints,
     pub command: usize,
-    pub relative_pose: [f32; 6],
+    pub relative_pose: RelativePose,
     /// BEV classes, row-major in the layout of `fusenav_kitti::sidecar`.
     pub bev: Vec<u8>,
 }
 
-/// Preprocesses a sample's `steps` most recent frames, and registers its
-/// last scan onto the one before for the motion prior.
+/// The network input of a sample (as evaluation and the runtime prepare
+/// it) and its targets.
 pub fn prepare(
     sample: &SampleData,
     steps: usize,
     preprocess: &PreprocessConfig,
-) -> Result<Prepared, String> {
-    let history = &sample.history[sample.history.len().saturating_sub(steps)..];
-    let frames = history
-        .iter()
-        .map(|frame| {
-            let projection = frame.projection.ok_or_else(|| {
-                format!(
-                    "sequence {} frame {}: no calibration to project with",
-                    sample.sequence, frame.index
-                )
-            })?;
-            FrameInput::from_sensors(
-                frame.image.present(),
-                frame.scan.present(),
-                &projection,
-                preprocess,
-            )
-            .map_err(|e| format!("sequence {} frame {}: {e}", sample.sequence, frame.index))
-        })
-        .collect::<Result<Vec<_>, String>>()?;
-    let motion_prior = match &sample.history[..] {
-        [.., previous, current] => motion_prior(
-            previous.scan.present(),
-            current.scan.present(),
-            &preprocess.registration,
-        ),
-        _ => None,
-    };
-    let t = &sample.targets;
+) -> Result<Prepared, ModelError> {
     Ok(Prepared {
-        input: NavSample {
-            frames,
-            goal: t.goal,
-            motion_prior,
-        },
-        targets: TargetData {
+        input: NavSample::from_sample(sample, steps, preprocess)?,
+        targets: TargetData::of(sample),
+    })
+}
+
+impl TargetData {
+    pub fn of(sample: &SampleData) -> Self {
+        let t = &sample.targets;
+        Self {
             waypoints: t.waypoints,
             command: t.command.index(),
             relative_pose: t.relative_pose,
             bev: sample.bev.cells.iter().map(|&c| c as u8).collect(),
-        },
-    })
+        }
+    }
 }
 
 /// The targets of a batch as tensors.
@@ -109,9 +83,9 @@ impl TargetTensors {
             .collect();
         let cells = bev.len();
         Self {
-            waypoints: Tensor::from_data(TensorData::new(waypoints, [b, 10, 2]), device),
+            waypoints: Tensor::from_data(TensorData::new(waypoints, [b, WAYPOINTS, 2]), device),
             command: Tensor::from_data(TensorData::new(command, [b]), device),
-            relative_pose: Tensor::from_data(TensorData::new(pose, [b, 6]), device),
+            relative_pose: Tensor::from_data(TensorData::new(pose, [b, POSE_DOF]), device),
             bev: Tensor::from_data(TensorData::new(bev, [cells]), device),
         }
     }

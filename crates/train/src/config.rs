@@ -6,9 +6,10 @@ use std::path::Path;
 
 use fusenav_data::augment::AugmentConfig;
 use fusenav_kitti::dataset::DatasetConfig;
+pub use fusenav_model::ModelKind;
 use serde::{Deserialize, Serialize};
 
-use crate::trainer::TrainError;
+use crate::error::TrainError;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -21,15 +22,6 @@ pub struct TrainConfig {
     pub loss: LossWeights,
     #[serde(default)]
     pub augment: AugmentConfig,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ModelKind {
-    /// The paper's fusion network (any variant of SPEC section 5).
-    Fusion,
-    /// The TransFuser-style peer.
-    Transfuser,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

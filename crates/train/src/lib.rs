@@ -4,18 +4,23 @@
 //! dropout 0.1, batch normalisation, early stopping with patience 10).
 //!
 //! Data flow: [`fusenav_data::SampleSet`] samples, augmented and turned into
-//! network inputs on loader threads ([`batch`]); the losses of [`loss`]; the
-//! loop, checkpoints and resumption of [`trainer`]; [`predictor`] runs a
-//! trained network for evaluation.
+//! network inputs on loader threads ([`batch`]); the losses of [`loss`]; one
+//! optimiser step, data-parallel over devices ([`step`]); the loop
+//! ([`trainer`]) with its checkpoints ([`checkpoint`]), log ([`log`]) and
+//! validation ([`validation`]). The network itself, its checkpoint files and
+//! inference belong to `fusenav-model`.
 
 pub mod batch;
+pub mod checkpoint;
 pub mod config;
+pub mod error;
+pub mod log;
 pub mod loss;
-pub mod network;
-pub mod predictor;
 pub mod schedule;
+pub mod step;
 pub mod trainer;
+pub mod validation;
 
 pub use config::TrainConfig;
-pub use network::Network;
-pub use trainer::{train, TrainError, TrainOptions, TrainReport};
+pub use error::TrainError;
+pub use trainer::{train, TrainOptions, TrainReport};

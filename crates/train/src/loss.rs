@@ -56,3 +56,13 @@ pub fn losses(output: &NavOutput, targets: &TargetTensors, weights: &LossWeights
         parts: [waypoints, command, translation, rotation, bev],
     }
 }
+
+/// The value of a one-element tensor; NaN if it cannot be read.
+pub fn scalar(t: Tensor<1>) -> f32 {
+    t.into_data()
+        .convert::<f32>()
+        .try_into_vec::<f32>()
+        .ok()
+        .and_then(|v| v.first().copied())
+        .unwrap_or(f32::NAN)
+}

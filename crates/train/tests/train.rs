@@ -5,8 +5,10 @@
 mod common;
 
 use burn::prelude::Device;
-use fusenav_train::trainer::{read_metrics, TrainError};
-use fusenav_train::{train, Network, TrainConfig, TrainOptions};
+use fusenav_model::Network;
+use fusenav_train::log::read_metrics;
+use fusenav_train::TrainError;
+use fusenav_train::{train, TrainConfig, TrainOptions};
 
 /// burn's random generator is global to the process: two trainings at once
 /// would draw from it in turns, so these tests run one at a time.

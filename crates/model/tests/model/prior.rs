@@ -1,7 +1,7 @@
 //! The motion prior: its constant-velocity waypoints, and which models read it.
 
 use burn::prelude::*;
-use fusenav_model::batch::PriorTensors;
+use fusenav_model::prior::PriorTensors;
 use fusenav_model::{NavBatch, Variant};
 
 use crate::common;

@@ -1,24 +1,33 @@
-//! The trainable networks behind one type: the fusion network (any variant)
-//! or the TransFuser-style peer, with the config that built it. A checkpoint
-//! folder holds `network.json` (which kind), the model's `config.json` and
-//! its `model.bpk`.
+//! The trained networks behind one type: the fusion network (any variant)
+//! or the TransFuser-style peer, with the config that built it. Training,
+//! evaluation and the runtime all load, run and save a `Network`. A
+//! checkpoint folder holds `network.json` (which kind), the model's
+//! `config.json` and its `model.bpk`.
 
 use std::path::Path;
 
-use burn::optim::{GradientsAccumulator, GradientsParams};
 use burn::prelude::*;
-use fusenav_model::checkpoint;
-use fusenav_model::{
-    FusionNet, FusionNetConfig, NavBatch, NavModel, NavOutput, TransFuser, TransFuserConfig,
-    Variant,
-};
 use fusenav_points::PreprocessConfig;
 use serde::{Deserialize, Serialize};
 
-use crate::config::{ModelChoice, ModelKind};
-use crate::trainer::TrainError;
+use crate::batch::NavBatch;
+use crate::checkpoint;
+use crate::config::{FusionNetConfig, Variant};
+use crate::error::ModelError;
+use crate::model::FusionNet;
+use crate::output::{NavModel, NavOutput};
+use crate::transfuser::{TransFuser, TransFuserConfig};
 
 pub const NETWORK_FILE: &str = "network.json";
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ModelKind {
+    /// The paper's fusion network (any [`Variant`]).
+    Fusion,
+    /// The TransFuser-style peer.
+    Transfuser,
+}
 
 // One network exists at a time; boxing the larger variant would buy nothing.
 #[allow(clippy::large_enum_variant)]
@@ -42,43 +51,49 @@ pub struct NetworkInfo {
     pub variant: String,
 }
 
-fn checkpoint_error(path: &Path, e: impl ToString) -> TrainError {
-    TrainError::Checkpoint {
+fn checkpoint_error(path: &Path, reason: impl ToString) -> ModelError {
+    ModelError::Checkpoint {
         path: path.to_path_buf(),
-        what: e.to_string(),
+        reason: reason.to_string(),
     }
 }
 
+fn variant_named(name: &str) -> Result<Variant, ModelError> {
+    Variant::from_name(name).ok_or_else(|| ModelError::UnknownVariant {
+        name: name.into(),
+        known: Variant::ALL
+            .iter()
+            .map(|v| v.name())
+            .collect::<Vec<_>>()
+            .join(", "),
+    })
+}
+
 impl Network {
-    pub fn new(choice: &ModelChoice, device: &Device) -> Result<Self, TrainError> {
-        Ok(match choice.kind {
+    /// A freshly initialised network; `variant` and `motion_prior` apply to
+    /// the fusion network only.
+    pub fn new(
+        kind: ModelKind,
+        variant: &str,
+        motion_prior: bool,
+        device: &Device,
+    ) -> Result<Self, ModelError> {
+        Ok(match kind {
             ModelKind::Fusion => {
-                let variant = Variant::from_name(&choice.variant).ok_or_else(|| {
-                    let names: Vec<&str> = Variant::ALL.iter().map(|v| v.name()).collect();
-                    TrainError::Model(format!(
-                        "unknown variant `{}`; known: {}",
-                        choice.variant,
-                        names.join(", ")
-                    ))
-                })?;
+                let variant = variant_named(variant)?;
                 let config = FusionNetConfig {
-                    motion_prior: choice.motion_prior,
+                    motion_prior,
                     ..FusionNetConfig::variant(variant)
                 };
-                let model = config
-                    .init(device)
-                    .map_err(|e| TrainError::Model(e.to_string()))?;
                 Network::Fusion {
-                    model,
+                    model: config.init(device)?,
                     config,
                     variant,
                 }
             }
             ModelKind::Transfuser => {
                 let config = TransFuserConfig::new();
-                config
-                    .validate()
-                    .map_err(|e| TrainError::Model(e.to_string()))?;
+                config.validate()?;
                 Network::Transfuser {
                     model: config.init(device),
                     config,
@@ -105,7 +120,7 @@ impl Network {
         self.info().variant
     }
 
-    /// Frames of history each sample needs.
+    /// Frames of history each prediction reads (the temporal window).
     pub fn steps(&self) -> usize {
         match self {
             Network::Fusion { config, .. } if config.temporal_module => config.temporal.steps,
@@ -134,25 +149,22 @@ impl Network {
         }
     }
 
-    /// The gradients of `loss` (a function of this network's outputs) by parameter.
-    pub fn gradients(&self, loss: Tensor<1>) -> GradientsParams {
-        let grads = loss.backward();
-        match self {
-            Network::Fusion { model, .. } => GradientsParams::from_grads(grads, model),
-            Network::Transfuser { model, .. } => GradientsParams::from_grads(grads, model),
-        }
-    }
-
     /// A replica on `device` (autodiff kept), for data-parallel training.
     pub fn fork(&self, device: &Device) -> Self {
-        self.map_model(|m| m.clone().fork(device), |m| m.clone().fork(device))
+        self.clone()
+            .map_model(|m| m.fork(device), |m| m.fork(device))
+    }
+
+    /// The same network without autodiff or training flags, for inference.
+    pub fn valid(&self) -> Self {
+        self.clone().map_model(|m| m.valid(), |m| m.valid())
     }
 
     /// The same network with its model replaced, configuration kept.
-    fn map_model(
-        &self,
-        fusion: impl FnOnce(&FusionNet) -> FusionNet,
-        transfuser: impl FnOnce(&TransFuser) -> TransFuser,
+    pub fn map_model(
+        self,
+        fusion: impl FnOnce(FusionNet) -> FusionNet,
+        transfuser: impl FnOnce(TransFuser) -> TransFuser,
     ) -> Self {
         match self {
             Network::Fusion {
@@ -161,42 +173,18 @@ impl Network {
                 variant,
             } => Network::Fusion {
                 model: fusion(model),
-                config: config.clone(),
-                variant: *variant,
+                config,
+                variant,
             },
             Network::Transfuser { model, config } => Network::Transfuser {
                 model: transfuser(model),
-                config: config.clone(),
+                config,
             },
         }
     }
 
-    /// The sum of the replicas' gradients, on `device` (this network's).
-    pub fn sum_gradients(&self, parts: Vec<GradientsParams>, device: &Device) -> GradientsParams {
-        fn sum<M: Module>(
-            model: &M,
-            parts: Vec<GradientsParams>,
-            device: &Device,
-        ) -> GradientsParams {
-            let mut total = GradientsAccumulator::<M>::new();
-            for part in parts {
-                total.accumulate(model, part.to_device(device, model));
-            }
-            total.grads()
-        }
-        match self {
-            Network::Fusion { model, .. } => sum(model, parts, device),
-            Network::Transfuser { model, .. } => sum(model, parts, device),
-        }
-    }
-
-    /// The same network without autodiff or training flags, for evaluation.
-    pub fn valid(&self) -> Self {
-        self.map_model(|m| m.valid(), |m| m.valid())
-    }
-
     /// Writes the checkpoint folder (each file atomically).
-    pub fn save(&self, dir: &Path) -> Result<(), TrainError> {
+    pub fn save(&self, dir: &Path) -> Result<(), ModelError> {
         let info_path = dir.join(NETWORK_FILE);
         let json =
             serde_json::to_vec_pretty(&self.info()).map_err(|e| checkpoint_error(&info_path, e))?;
@@ -206,24 +194,20 @@ impl Network {
             Network::Fusion { model, config, .. } => checkpoint::save(model, config, dir),
             Network::Transfuser { model, config } => checkpoint::save(model, config, dir),
         }
-        .map_err(|e| TrainError::Model(e.to_string()))
     }
 
     /// Loads a checkpoint folder written by [`Network::save`].
-    pub fn load(dir: &Path, device: &Device) -> Result<Self, TrainError> {
+    pub fn load(dir: &Path, device: &Device) -> Result<Self, ModelError> {
         let info_path = dir.join(NETWORK_FILE);
         let text =
             std::fs::read_to_string(&info_path).map_err(|e| checkpoint_error(&info_path, e))?;
         let info: NetworkInfo =
             serde_json::from_str(&text).map_err(|e| checkpoint_error(&info_path, e))?;
-        let model_error = |e: fusenav_model::ModelError| TrainError::Model(e.to_string());
         Ok(match info.kind {
             ModelKind::Fusion => {
-                let variant = Variant::from_name(&info.variant).ok_or_else(|| {
-                    checkpoint_error(&info_path, format!("unknown variant `{}`", info.variant))
-                })?;
-                let (model, config) =
-                    checkpoint::load::<FusionNetConfig>(dir, device).map_err(model_error)?;
+                let variant =
+                    variant_named(&info.variant).map_err(|e| checkpoint_error(&info_path, e))?;
+                let (model, config) = checkpoint::load::<FusionNetConfig>(dir, device)?;
                 Network::Fusion {
                     model,
                     config,
@@ -231,8 +215,7 @@ impl Network {
                 }
             }
             ModelKind::Transfuser => {
-                let (model, config) =
-                    checkpoint::load::<TransFuserConfig>(dir, device).map_err(model_error)?;
+                let (model, config) = checkpoint::load::<TransFuserConfig>(dir, device)?;
                 Network::Transfuser { model, config }
             }
         })

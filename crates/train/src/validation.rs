@@ -1,0 +1,66 @@
+//! The validation of an epoch: the network's decisions, scored by the
+//! evaluation as any predictor's, and the training loss of what it predicts.
+
+use burn::prelude::*;
+use fusenav_core::nav::Decision;
+use fusenav_data::{Predictor, SampleData};
+use fusenav_model::{decisions, Network, NetworkPredictor};
+
+use crate::batch::{TargetData, TargetTensors};
+use crate::config::LossWeights;
+use crate::loss::{losses, scalar};
+
+pub struct ValidationPredictor {
+    predictor: NetworkPredictor,
+    device: Device,
+    weights: LossWeights,
+    loss_sum: f64,
+    samples: usize,
+}
+
+impl ValidationPredictor {
+    pub fn new(
+        network: &Network,
+        device: &Device,
+        batch_size: usize,
+        weights: LossWeights,
+    ) -> Self {
+        Self {
+            predictor: NetworkPredictor::new(network, device, batch_size),
+            device: device.clone(),
+            weights,
+            loss_sum: 0.0,
+            samples: 0,
+        }
+    }
+
+    /// Mean loss per sample over everything predicted so far.
+    pub fn mean_loss(&self) -> Option<f64> {
+        (self.samples > 0).then(|| self.loss_sum / self.samples as f64)
+    }
+}
+
+impl Predictor for ValidationPredictor {
+    fn name(&self) -> String {
+        self.predictor.name()
+    }
+
+    fn batch_size(&self) -> usize {
+        self.predictor.batch_size()
+    }
+
+    fn predict(&mut self, samples: &[SampleData]) -> Result<Vec<Decision>, String> {
+        let inputs = self.predictor.inputs(samples)?;
+        let output = self.predictor.forward(&inputs)?;
+        let targets: Vec<TargetData> = samples.iter().map(TargetData::of).collect();
+        let total = losses(
+            &output,
+            &TargetTensors::new(&targets, &self.device),
+            &self.weights,
+        )
+        .total;
+        self.loss_sum += f64::from(scalar(total)) * samples.len() as f64;
+        self.samples += samples.len();
+        Ok(decisions(output))
+    }
+}
