@@ -2,7 +2,7 @@
 //! points into images, the route arc to a goal, atomic file output, and the
 //! navigation contract (`nav`) every stage shares.
 //!
-//! Frames follow `SPEC.md` section 1: the ego frame is the Velodyne frame
+//! Frames follow docs/conventions.md: the ego frame is the Velodyne frame
 //! (x forward, y left, z up, metres). Transforms are named `a_from_b`, so that
 //! `p_in_a = a_from_b * p_in_b` reads true.
 

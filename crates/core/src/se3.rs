@@ -6,6 +6,8 @@ use nalgebra::{
     Isometry3, Matrix3, Matrix4, Rotation3, Translation3, UnitQuaternion, Vector3, Vector6,
 };
 
+use crate::nav::RelativePose;
+
 /// A rigid motion `a_from_b`, double precision.
 pub type Pose = Isometry3<f64>;
 
@@ -133,14 +135,14 @@ pub fn yaw(pose: &Pose) -> f64 {
 
 /// A relative pose as (translation, rotation vector): the plain translation,
 /// which is what LP chains and what a user reads, not the twist of `se3::log`.
-pub fn relative_pose_vector(pose: &Pose) -> [f32; 6] {
+pub fn relative_pose_vector(pose: &Pose) -> RelativePose {
     let t = pose.translation.vector;
     let r = pose.rotation.scaled_axis();
     [t.x, t.y, t.z, r.x, r.y, r.z].map(|v| v as f32)
 }
 
 /// Inverse of [`relative_pose_vector`].
-pub fn pose_from_relative_vector(v: &[f32; 6]) -> Pose {
+pub fn pose_from_relative_vector(v: &RelativePose) -> Pose {
     let [tx, ty, tz, rx, ry, rz] = v.map(f64::from);
     Pose::from_parts(
         Translation3::new(tx, ty, tz),

@@ -6,6 +6,7 @@
 //! grid with them, and each frame's projection is updated so that points
 //! still land on the pixels that show them.
 
+use fusenav_core::nav::RelativePose;
 use fusenav_core::Projection;
 use fusenav_kitti::sidecar::{BevClass, BevGrid, BEV_COLS, BEV_ROWS};
 use fusenav_kitti::Observation;
@@ -237,7 +238,7 @@ fn transform_points(sample: &mut SampleData, m: Matrix3<f64>) {
 /// A motion (translation, rotation vector) seen in a mirror: reflection by
 /// diag(1, -1, 1) flips y of translations; rotation vectors, being axial,
 /// become (-rx, ry, -rz).
-fn mirror_motion(r: &mut [f32; 6]) {
+fn mirror_motion(r: &mut RelativePose) {
     r[1] = -r[1];
     r[3] = -r[3];
     r[5] = -r[5];
@@ -247,7 +248,7 @@ fn mirror_motion(r: &mut [f32; 6]) {
 /// scaling): the translation maps by m; conjugating a rotation by a rotation
 /// turns its axis by it, and a scaling leaves it alone, so the axis maps by m
 /// divided by m's scale.
-fn transform_motion(m: &Matrix3<f32>, r: &mut [f32; 6]) {
+fn transform_motion(m: &Matrix3<f32>, r: &mut RelativePose) {
     let translation = m * Vector3::new(r[0], r[1], r[2]);
     let scale = m.determinant().abs().cbrt().max(f32::EPSILON);
     let axis = m * Vector3::new(r[3], r[4], r[5]) / scale;

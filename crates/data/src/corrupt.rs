@@ -1,4 +1,4 @@
-//! The corruption suite of SPEC section 6, after the public robustness
+//! The corruption suite of docs/corruptions.md, after the public robustness
 //! benchmarks (ImageNet-C style camera corruptions; the LiDAR and
 //! multi-sensor corruptions of the 3D-detection robustness benchmarks):
 //! every corruption at severities 1..=5, deterministic by seed, applied on

@@ -3,6 +3,7 @@
 
 use std::path::Path;
 
+use fusenav_core::nav::RelativePose;
 use fusenav_core::{Pose, Projection};
 use fusenav_kitti::dataset::{DatasetConfig, DatasetIndex, Part, Sample, WindowConfig};
 use fusenav_kitti::sequence::{colour_projection, Sequence};
@@ -38,7 +39,7 @@ pub struct SampleData {
     /// Ground-truth motion dT_k of each history frame k (zeros for frame 0).
     /// Never a network input: the constant-velocity baseline of the
     /// evaluation extrapolates it.
-    pub past_motion: Vec<[f32; 6]>,
+    pub past_motion: Vec<RelativePose>,
 }
 
 impl SampleData {

@@ -1,4 +1,4 @@
-//! The scenarios of SPEC section 4 and the paper's Fig. 3, from the
+//! The scenarios of docs/metrics.md and the paper's Fig. 3, from the
 //! generator's per-frame tags.
 
 use fusenav_kitti::sidecar::{FrameRecord, Light, Traffic, Weather};

@@ -4,6 +4,7 @@
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
+use fusenav_core::nav::Waypoints;
 use fusenav_core::Pose;
 use fusenav_data::corrupt::Corruption;
 use fusenav_data::loader::Loader;
@@ -21,7 +22,7 @@ use serde::Serialize;
 use fusenav_core::nav::Decision;
 use fusenav_data::Predictor;
 
-/// LP's window (SPEC section 4): about one second at 10 Hz.
+/// LP's window (docs/metrics.md): about one second at 10 Hz.
 pub const LP_WINDOW: usize = 10;
 
 #[derive(Clone, Debug)]
@@ -50,13 +51,15 @@ impl Default for EvalOptions {
 pub struct FrameResult {
     pub sequence: String,
     pub frame: usize,
+    /// Kept once per frame in the results files, not once per model.
+    #[serde(skip)]
     pub tags: Option<FrameRecord>,
     pub ade_m: f64,
     pub fde_m: f64,
     pub command_pred: usize,
     pub command_true: usize,
     pub prediction: Decision,
-    pub waypoints_true: [[f32; 2]; 10],
+    pub waypoints_true: Waypoints,
     /// LP at this frame (W = 10 and W = 1), when the W frames before it were predicted.
     pub lp_m: Option<f64>,
     pub lp1_m: Option<f64>,
@@ -67,6 +70,9 @@ pub struct FrameResult {
 #[derive(Clone, Debug, Serialize)]
 pub struct SequenceOdometry {
     pub sequence: String,
+    /// The frame of the first pose of the estimate (the frame before the
+    /// first predicted one); the estimate covers `frames` frames from it.
+    pub first_frame: usize,
     pub frames: usize,
     pub relative: Option<RelativeErrors>,
     pub ate_m: f64,
@@ -321,6 +327,7 @@ fn score_motion(set: &SampleSet, frames: &mut [FrameResult]) -> Vec<SequenceOdom
         }
         odometry.push(SequenceOdometry {
             sequence,
+            first_frame: first - 1,
             frames: estimate.len(),
             relative: relative_errors(&segment_errors_of_poses(&ground_truth, &estimate)),
             ate_m: absolute_trajectory_error(&ground_truth, &estimate),

@@ -1,6 +1,6 @@
 //! The dataset index: which sequences make up the train / val / test parts of
 //! a named split, and which frames of them are samples, i.e. have the `T`
-//! frames of history and the future horizon that SPEC section 3's targets need.
+//! frames of history and the future horizon that the targets of docs/targets.md need.
 
 use std::ops::RangeInclusive;
 use std::path::{Path, PathBuf};
@@ -80,7 +80,7 @@ impl std::fmt::Display for Split {
     }
 }
 
-/// How many frames around a sample its inputs and targets reach (SPEC 2-3).
+/// How many frames around a sample its inputs and targets reach (docs/targets.md).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct WindowConfig {

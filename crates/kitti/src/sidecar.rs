@@ -65,7 +65,7 @@ pub enum Weather {
 #[serde(rename_all = "lowercase")]
 pub enum Traffic {
     Normal,
-    /// The "dense dynamic traffic" scenario of SPEC section 4.
+    /// The "dense dynamic traffic" scenario of docs/metrics.md.
     Dense,
 }
 

@@ -2,7 +2,7 @@
 
 use serde::Serialize;
 
-/// Cell classes of the BEV grid (SPEC section 3).
+/// Cell classes of the BEV grid (docs/targets.md).
 pub const FREE: u8 = 0;
 pub const STATIC: u8 = 1;
 pub const DYNAMIC: u8 = 2;

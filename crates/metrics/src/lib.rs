@@ -1,4 +1,4 @@
-//! The metrics of SPEC section 4 as plain functions over predictions and
+//! The metrics of docs/metrics.md as plain functions over predictions and
 //! ground truth, independent of the network and the framework.
 
 pub mod bev;

@@ -29,9 +29,9 @@ pub struct ConvNorm {
 }
 
 /// Up to this many input channels a convolution is computed as strided
-/// slices and one matrix product: the flex backend's small-channel path
-/// takes 1.75 ms for the image stem (3 -> 16 channels, stride 2, 128 x 416),
-/// this 0.56 ms (measured 2026-12-13, same results to 2.4e-7).
+/// slices and one matrix product: the flex backend's small-channel path is
+/// three times slower on the image stem (bench/README.md, Design
+/// measurements).
 const SLICED_CONV_MAX_CHANNELS: usize = 4;
 
 impl ConvNormConfig {
@@ -88,8 +88,7 @@ impl ConvNorm {
         let s = self.stride;
         if self.kernel == 1 && s > 1 {
             // The backend's fast 1x1 path is for stride 1 only: pick the
-            // pixels first (0.07 ms against 0.44-0.63 ms for 16 -> 24 channels
-            // at 64 x 208, measured 2026-12-13).
+            // pixels first.
             let picked = x.slice(s![.., .., 0..;s, 0..;s]);
             conv2d(
                 picked,
@@ -127,12 +126,10 @@ fn same_output_size(size: usize, k: usize, stride: usize) -> usize {
 /// in plain Rust (each row of the column matrix a shifted, possibly strided
 /// copy of one input row) and one matrix product. The backend's path
 /// converts every input to NHWC, builds its columns tile by tile and writes
-/// each tile's product back scattered. At batch 1 on one thread (the
-/// runtime's network worker) the image branch went from 9.0-10.0 to
-/// 6.0-6.5 ms and the streaming step on sequence 09 from 14.6-15.0 to
-/// 11.7-12.2 ms p50 (measured 2026-12-13). Building the columns on rayon
-/// threads gained nothing there and is left out. For tensors in host
-/// memory only ([`runs_on_host`]).
+/// each tile's product back scattered, which at batch 1 on one thread (the
+/// runtime's network worker) costs a third of the image branch's time
+/// (bench/README.md, Design measurements). For tensors in host memory only
+/// ([`runs_on_host`]).
 ///
 /// # Shapes
 /// `x [N, C, H, W]`, `weight [C_out, C, k, k]` -> `[N, C_out, H / stride, W / stride]` (rounded up)

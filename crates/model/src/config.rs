@@ -1,5 +1,5 @@
 //! The top configuration: every module's config nested, and the switches
-//! of SPEC section 5's ablations and single-modality variants.
+//! of the ablations (docs/metrics.md) and single-modality variants.
 
 use burn::prelude::*;
 
@@ -35,7 +35,7 @@ pub struct FusionNetConfig {
     pub motion_prior: bool,
 }
 
-/// The variants SPEC section 5 compares.
+/// The variants the experiments compare (docs/metrics.md).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Variant {
     Full,

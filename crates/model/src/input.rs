@@ -89,7 +89,8 @@ impl FrameInput {
 
 /// The image at the network's input size with a triangle filter as wide as
 /// the scale step (what `image`'s `Triangle` does), by fast_image_resize's
-/// SIMD kernels: 0.3 ms where `image::imageops::resize` took 3.3.
+/// SIMD kernels, about ten times faster than `image::imageops::resize`
+/// (bench/README.md, Design measurements).
 fn resize_to_input(image: &RgbImage) -> Result<RgbImage, ModelError> {
     use fast_image_resize::{images::ImageRef, FilterType, PixelType, ResizeAlg, ResizeOptions};
     let failed = |e: &dyn std::fmt::Display| ModelError::Image(e.to_string());

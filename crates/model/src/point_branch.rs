@@ -23,7 +23,7 @@ pub(crate) const MASKED_LOGIT: f32 = -1e4;
 
 #[derive(Config, Debug)]
 pub struct PointBranchConfig {
-    /// Points kept by the sampler (SPEC: 4096..16384).
+    /// Points kept by the sampler (docs/targets.md: 4096..16384).
     #[config(default = 4096)]
     pub budget: usize,
     #[config(default = "vec![512, 128]")]

@@ -26,7 +26,7 @@ pub struct TemporalConfig {
     pub hidden: usize,
     #[config(default = 2)]
     pub heads: usize,
-    /// The window `T` (SPEC: 4 frames).
+    /// The window `T` (docs/targets.md: 4 frames).
     #[config(default = 4)]
     pub steps: usize,
 }

@@ -40,10 +40,9 @@ impl Default for RegistrationConfig {
     fn default() -> Self {
         Self {
             min_range_m: 2.5,
-            // Measured on generated drives (2026-12-13): with 40 m, 1.0 m and
-            // 1.5 m voxels and a 0.5 m final threshold a registration takes
-            // 8.5 ms for a 7 mm mean error; 60 m, 0.5 m and 1.0 m voxels,
-            // 0.25 m threshold: 20 ms for 3 mm.
+            // Millimetres of accuracy at a fraction of the cost of finer
+            // voxels and a longer range (bench/README.md, Design
+            // measurements).
             max_range_m: 40.0,
             target_voxel_m: 1.0,
             source_voxel_m: 1.5,
@@ -59,7 +58,7 @@ impl Default for RegistrationConfig {
 #[derive(Clone, Copy, Debug)]
 pub struct Registration {
     /// `dT = T_prev^-1 * T_curr`: takes points of the current ego frame into
-    /// the previous one, as the relative pose target of SPEC 3.
+    /// the previous one, as the relative pose target of docs/targets.md.
     pub motion: Pose,
     pub inliers: usize,
     /// Of the inliers at the final threshold.

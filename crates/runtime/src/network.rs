@@ -17,7 +17,7 @@
 //! [`FusionNet::step`]: fusenav_model::FusionNet::step
 
 use burn::prelude::*;
-use fusenav_core::nav::Decision;
+use fusenav_core::nav::{Decision, RelativePose};
 use fusenav_core::se3;
 use fusenav_data::FrameData;
 use fusenav_model::predictor::decisions;
@@ -35,7 +35,7 @@ pub struct StreamInput {
     pub frame: FrameInput,
     /// Ego `(x, y)` metres.
     pub goal: [f32; 2],
-    pub motion_prior: Option<[f32; 6]>,
+    pub motion_prior: Option<RelativePose>,
 }
 
 /// Steps 1-3 of a frame, on the sensor thread.

@@ -1,11 +1,9 @@
 //! The streaming pipeline: a sensor thread (file reads, decoding and
 //! preprocessing) and the policy on a rayon pool of its own, driven from the
 //! calling thread, joined by a bounded queue so that the two work on
-//! different frames. Two threads, not three:
-//! on the 2-core target a third busy stage only takes time slices from the
-//! network (measured 2026-12-13 on generated sequence 09: with the reader
-//! and the preprocessing on threads of their own the network's step took
-//! 18-22 ms and the run 45-58 FPS; with them on one, 14-15 ms and 63-71 FPS).
+//! different frames. Two threads, not three: on the 2-core target a third
+//! busy stage only takes time slices from the network (bench/README.md, How
+//! the runtime uses the two cores).
 
 use std::sync::mpsc::{sync_channel, SyncSender, TrySendError};
 use std::time::{Duration, Instant};
@@ -34,9 +32,8 @@ pub struct RunOptions {
     /// sequence shorter than one window).
     pub history: usize,
     /// Threads of the policy's step (its rayon pool): by default one per
-    /// core less the sensor thread's, so 1 on 2 cores. There the network
-    /// on one worker ran the fixture drive at 72-74 FPS, on two at 62-74:
-    /// the second thread mostly waits and wakes (measured 2026-12-13).
+    /// core less the sensor thread's, so 1 on 2 cores, where a second
+    /// worker mostly waits and wakes.
     pub network_threads: usize,
 }
 
@@ -130,8 +127,7 @@ pub struct RunSummary {
 /// What the network's side needs of a frame it did not read. The decoded
 /// image and scan (3 MB a frame) stay on the sensor thread and are freed by
 /// the thread that allocated them: handed over, they cost the allocator
-/// fresh pages (sequence 09: system time 0.26-0.29 -> 0.21-0.22 s, 78-79 ->
-/// 82-83 FPS, measured 2026-12-13).
+/// fresh pages.
 struct ReadFrame {
     index: usize,
     stamp_secs: f64,

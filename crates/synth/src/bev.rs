@@ -1,4 +1,4 @@
-//! The BEV ground truth of SPEC section 3 and the sidecar's object boxes,
+//! The BEV ground truth of docs/targets.md and the sidecar's object boxes,
 //! both in the ego frame of a frame.
 
 use fusenav_core::Pose;

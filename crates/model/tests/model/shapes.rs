@@ -1,4 +1,4 @@
-//! Every variant, and the TransFuser-style peer, returns the SPEC outputs
+//! Every variant, and the TransFuser-style peer, returns the outputs of the navigation contract (docs/targets.md)
 //! with the documented shapes, all finite.
 
 use burn::prelude::*;
