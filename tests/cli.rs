@@ -161,3 +161,90 @@ fn model_summary_writes_the_memory_report() {
     let chart = image::open(dir.path().join("memory.png")).unwrap();
     assert!(chart.width() > 100);
 }
+
+#[test]
+fn unknown_names_are_rejected_with_the_possible_values() {
+    let out = fusenav(&[
+        "eval".as_ref(),
+        "--model".as_ref(),
+        "cv".as_ref(),
+        "--part".as_ref(),
+        "training".as_ref(),
+    ]);
+    let stderr = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("invalid value 'training' for '--part <PART>'"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("[possible values: train, val, test]"),
+        "{stderr}"
+    );
+
+    let out = fusenav(&[
+        "model".as_ref(),
+        "summary".as_ref(),
+        "--variant".as_ref(),
+        "fullest".as_ref(),
+    ]);
+    let stderr = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains(
+            "[possible values: full, no-transformer, plain-pointnet, fixed-fusion, \
+             no-temporal, camera-only, lidar-only]"
+        ),
+        "{stderr}"
+    );
+}
+
+/// The default config and the configs named from `configs/` are the
+/// repository's when the working directory has none; a missing input names
+/// both places tried.
+#[test]
+fn configs_are_found_from_another_working_directory() {
+    let dir = tempfile::tempdir().unwrap();
+    let repository = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let run = |args: &[&std::ffi::OsStr]| {
+        Command::new(env!("CARGO_BIN_EXE_fusenav"))
+            .args(args)
+            .current_dir(dir.path())
+            .output()
+            .expect("the fusenav binary runs")
+    };
+    // No KITTI poses where --kitti-odometry points: synth stops once it has
+    // read its default config, before generating anything.
+    let out = run(&[
+        "synth".as_ref(),
+        "--out".as_ref(),
+        dir.path().join("out").as_os_str(),
+        "--kitti-odometry".as_ref(),
+        dir.path().join("no-kitti").as_os_str(),
+    ]);
+    let stderr = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    let config = repository.join("configs/synth_default.toml");
+    assert!(
+        stderr.contains(&format!(
+            "{}: its sequences drive real KITTI trajectories",
+            config.display()
+        )),
+        "{stderr}"
+    );
+
+    // The training config is found; its dataset root is not.
+    let out = run(&[
+        "train".as_ref(),
+        "--config".as_ref(),
+        "configs/train_full.toml".as_ref(),
+        "--data".as_ref(),
+        "nowhere".as_ref(),
+    ]);
+    let stderr = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    for tried in [dir.path().join("nowhere"), repository.join("nowhere")] {
+        assert!(stderr.contains(&tried.display().to_string()), "{stderr}");
+    }
+    assert!(!dir.path().join("runs").exists(), "nothing was written");
+}

@@ -1,17 +1,31 @@
-use std::path::Path;
+use std::path::PathBuf;
 
 use indicatif::{ProgressBar, ProgressStyle};
 
-pub fn run(drive: &Path, out: &Path, sequence: &str, overwrite: bool) -> anyhow::Result<()> {
+#[derive(clap::Args, Debug)]
+pub struct ConvertArgs {
+    /// The raw drive folder; its calibration is read from the folder above.
+    drive: PathBuf,
+    /// Odometry root to write: OUT/sequences/ID and OUT/poses/ID.txt.
+    out: PathBuf,
+    /// Sequence number to write it as.
+    #[arg(long, default_value = "00")]
+    sequence: String,
+    /// Replace an existing sequence of that number.
+    #[arg(long)]
+    overwrite: bool,
+}
+
+pub fn run(args: ConvertArgs) -> anyhow::Result<()> {
     let bar = ProgressBar::new(0).with_style(
         ProgressStyle::with_template("converting {bar:40} {pos}/{len} frames {elapsed}")
             .expect("valid template"),
     );
     let summary = fusenav_kitti::convert::convert_raw_drive(
-        drive,
-        out,
-        sequence,
-        overwrite,
+        &args.drive,
+        &args.out,
+        &args.sequence,
+        args.overwrite,
         &mut |done, total| {
             bar.set_length(total as u64);
             bar.set_position(done as u64);

@@ -17,17 +17,29 @@ use fusenav_kitti::dataset::{Part, Split};
 use fusenav_model::Variant;
 
 use super::eval::{evaluate_models, open_part, report, write_trajectories, Model, ModelResults};
+use super::DeviceArg;
 
+#[derive(clap::Args, Debug)]
 pub struct DemoArgs {
-    pub quick: bool,
-    pub data: PathBuf,
-    pub model: PathBuf,
-    pub out: PathBuf,
+    /// A short run: one test sequence, 60 samples, no corruptions.
+    #[arg(long)]
+    quick: bool,
+    /// Where the generated dataset lives (reused when present).
+    #[arg(long, default_value = "data/synth")]
+    data: PathBuf,
+    /// The model to evaluate.
+    #[arg(long, default_value = "models/full")]
+    model: PathBuf,
+    /// Report folder.
+    #[arg(long, default_value = "reports/demo")]
+    out: PathBuf,
+    #[command(flatten)]
+    device: DeviceArg,
 }
 
 /// The default generator config, cut down to the sequences the demo scores.
 fn test_sequences_config(quick: bool) -> anyhow::Result<fusenav_synth::SynthConfig> {
-    let path = Path::new("configs/synth_default.toml");
+    let path = Path::new(super::synth::DEFAULT_CONFIG);
     let mut config = super::synth::load_config(path, None, true)?;
     let keep: Vec<String> = if quick {
         vec!["09".into()]
@@ -51,7 +63,7 @@ const PEERS: [(&str, &str); 3] = [
     ("LiDAR-only", "lidar-only"),
 ];
 
-/// The ablations of SPEC section 5 (paper Fig. 2): each switch off in turn,
+/// The ablations of docs/metrics.md (paper Fig. 2): each switch off in turn,
 /// trained with the shipped model's budget, in folders beside it.
 const ABLATIONS: [(&str, &str); 4] = [
     ("(a) no Transformer", "no-transformer"),
@@ -224,16 +236,19 @@ fn memory_study(
         .unwrap_or_default())
 }
 
-pub fn run(args: DemoArgs, device: &Device) -> anyhow::Result<()> {
+pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
+    let device = &args.device.device()?;
     // Load the model first: a missing or broken checkpoint fails before any long work.
-    let model = Model::load(&args.model.to_string_lossy(), device).with_context(|| {
+    let needs = || {
         format!(
             "the demo needs the shipped model at {} (train one with `fusenav train --config configs/shipped_full.toml`)",
             args.model.display()
         )
-    })?;
-    let folder = args.model.parent().unwrap_or(Path::new("."));
+    };
+    let model_dir = super::resolve(&args.model).with_context(needs)?;
+    let model = Model::load(&model_dir.to_string_lossy(), device).with_context(needs)?;
+    let folder = model_dir.parent().unwrap_or(Path::new("."));
     let peers = load_beside(folder, &PEERS, device)?;
     let untrained = peers.missing;
     let Found {
@@ -343,7 +358,10 @@ pub fn run(args: DemoArgs, device: &Device) -> anyhow::Result<()> {
 
     let write = |name: &str, bytes: &[u8]| super::write_file(&args.out, name, bytes);
     write("report.md", md.as_bytes())?;
-    write("results.json", &serde_json::to_vec_pretty(&results)?)?;
+    write(
+        "results.json",
+        &serde_json::to_vec_pretty(&super::eval::ResultsFile::new(&results))?,
+    )?;
     write_trajectories(&results, &set, &args.out)?;
     example_pictures(&results[0], &set, &args.out)?;
     let labelled: Vec<(String, &ModelResults)> =
@@ -357,7 +375,9 @@ pub fn run(args: DemoArgs, device: &Device) -> anyhow::Result<()> {
         let ablation_results: Vec<&ModelResults> = ablations.iter().map(|(_, r)| r).collect();
         write(
             "ablation.json",
-            &serde_json::to_vec_pretty(&ablation_results)?,
+            &serde_json::to_vec_pretty(&super::eval::ResultsFile::new(
+                ablation_results.iter().copied(),
+            ))?,
         )?;
         let mut labelled = vec![("full".to_string(), &results[0])];
         labelled.extend(ablations.iter().map(|(label, r)| (label.to_string(), r)));

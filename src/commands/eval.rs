@@ -2,34 +2,102 @@
 //! constant-velocity and goal-arc baselines) on one part of a dataset, clean and under
 //! corruptions, as Markdown tables, JSON, KITTI pose files and pictures.
 
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::Context;
 use burn::prelude::Device;
+use clap::builder::{PossibleValuesParser, TypedValueParser};
 use fusenav_core::se3::cam0_pose_from_velo_pose;
-use fusenav_data::corrupt::Corruption;
+use fusenav_data::corrupt::{Corruption, SEVERITIES};
 use fusenav_data::SampleSet;
 use fusenav_eval::baseline::Baseline;
 use fusenav_eval::conditions::{PaperScenario, Scenario};
+use fusenav_eval::evaluate::SequenceOdometry;
 use fusenav_eval::report::summary_table;
 use fusenav_eval::robustness::{corruption_robustness, scenario_robustness};
 use fusenav_eval::{evaluate, EvalOptions, EvalResult, Predictor};
 use fusenav_kitti::dataset::{DatasetConfig, Part, Split};
+use fusenav_kitti::sidecar::FrameRecord;
 use fusenav_model::{Network, NetworkPredictor};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
+use super::{DeviceArg, PartName, SplitName};
+
+#[derive(clap::Args, Debug)]
 pub struct EvalArgs {
-    pub models: Vec<String>,
-    pub data: PathBuf,
-    pub split: Split,
-    pub part: Part,
-    pub corruptions: Vec<Corruption>,
-    pub severities: Vec<u8>,
-    pub max_samples: Option<usize>,
-    pub out: PathBuf,
+    /// A checkpoint folder (e.g. models/full), `cv` or `arc`; repeat for several.
+    #[arg(long = "model", required = true)]
+    models: Vec<String>,
+    /// Dataset root: a KITTI odometry folder (generated or real).
+    #[arg(long, default_value = "data/synth")]
+    data: PathBuf,
+    /// Named split: gt or paper.
+    #[arg(long, value_enum, default_value = "gt")]
+    split: SplitName,
+    /// Part of the split: train, val or test.
+    #[arg(long, value_enum, default_value = "test")]
+    part: PartName,
+    /// `all`, `none`, or a comma-separated list (e.g. lidar_fog,darkness).
+    #[arg(long, value_delimiter = ',', default_value = "none", value_parser = corruption_choice())]
+    corruptions: Vec<CorruptionChoice>,
+    /// Severities of each corruption.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "1,2,3,4,5",
+        value_parser = clap::value_parser!(u8)
+            .range(i64::from(*SEVERITIES.start())..=i64::from(*SEVERITIES.end()))
+    )]
+    severities: Vec<u8>,
+    /// Evaluate at most this many samples.
+    #[arg(long)]
+    max_samples: Option<usize>,
+    /// Report folder.
+    #[arg(long, default_value = "reports/eval")]
+    out: PathBuf,
+    #[command(flatten)]
+    device: DeviceArg,
+}
+
+/// An item of `--corruptions`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum CorruptionChoice {
+    All,
+    None,
+    One(Corruption),
+}
+
+/// `all`, `none` or a corruption's name.
+fn corruption_choice() -> impl TypedValueParser<Value = CorruptionChoice> {
+    let names = ["all", "none"]
+        .into_iter()
+        .chain(Corruption::ALL.iter().map(|c| c.name()));
+    PossibleValuesParser::new(names).map(|name| match name.as_str() {
+        "all" => CorruptionChoice::All,
+        "none" => CorruptionChoice::None,
+        name => CorruptionChoice::One(name.parse().expect("clap passes only the possible values")),
+    })
+}
+
+/// The corruptions of the list: every one for `all`, none for `none`, else
+/// those named, each once.
+fn corruptions(choices: &[CorruptionChoice]) -> Vec<Corruption> {
+    if choices.contains(&CorruptionChoice::All) {
+        return Corruption::ALL.to_vec();
+    }
+    let mut list = Vec::new();
+    for choice in choices {
+        if let CorruptionChoice::One(c) = *choice {
+            if !list.contains(&c) {
+                list.push(c);
+            }
+        }
+    }
+    list
 }
 
 /// A model named on the command line, loaded before any long work starts.
@@ -61,22 +129,6 @@ impl Model {
             Model::Baseline(baseline) => Box::new(*baseline),
             Model::Network(network) => Box::new(NetworkPredictor::new(network, device, 8)),
         }
-    }
-}
-
-/// Parses `all`, `none` or a comma-separated list of corruption names.
-pub fn parse_corruptions(text: &str) -> anyhow::Result<Vec<Corruption>> {
-    match text {
-        "all" => Ok(Corruption::ALL.to_vec()),
-        "none" | "" => Ok(Vec::new()),
-        list => list
-            .split(',')
-            .map(|name| {
-                name.trim()
-                    .parse::<Corruption>()
-                    .map_err(anyhow::Error::msg)
-            })
-            .collect(),
     }
 }
 
@@ -160,6 +212,58 @@ pub fn evaluate_models(
     Ok(all)
 }
 
+/// "frames 2-179 (178)": the frames an odometry estimate covers.
+fn frame_range(odometry: &SequenceOdometry) -> String {
+    let last = odometry.first_frame + odometry.frames.saturating_sub(1);
+    format!(
+        "frames {}-{last} ({})",
+        odometry.first_frame, odometry.frames
+    )
+}
+
+/// A results file: each evaluated frame's scenario tags once, then every
+/// model's results (clean and under each corruption).
+#[derive(Serialize)]
+pub struct ResultsFile<'a> {
+    pub frames: Vec<FrameTags<'a>>,
+    pub models: Vec<&'a ModelResults>,
+}
+
+#[derive(Serialize)]
+pub struct FrameTags<'a> {
+    pub sequence: &'a str,
+    pub frame: usize,
+    pub tags: &'a FrameRecord,
+}
+
+impl<'a> ResultsFile<'a> {
+    pub fn new(models: impl IntoIterator<Item = &'a ModelResults>) -> Self {
+        let models: Vec<&ModelResults> = models.into_iter().collect();
+        let mut frames = BTreeMap::new();
+        let results = models
+            .iter()
+            .flat_map(|m| std::iter::once(&m.clean).chain(&m.corrupted));
+        for frame in results.flat_map(|r| &r.frames) {
+            if let Some(tags) = &frame.tags {
+                frames
+                    .entry((frame.sequence.as_str(), frame.frame))
+                    .or_insert(tags);
+            }
+        }
+        Self {
+            frames: frames
+                .into_iter()
+                .map(|((sequence, frame), tags)| FrameTags {
+                    sequence,
+                    frame,
+                    tags,
+                })
+                .collect(),
+            models,
+        }
+    }
+}
+
 /// The Markdown report of the results.
 pub fn report(results: &[ModelResults]) -> String {
     let mut md = String::new();
@@ -175,12 +279,18 @@ pub fn report(results: &[ModelResults]) -> String {
             .iter()
             .map(|o| match &o.relative {
                 Some(rel) => format!(
-                    "{}: t_rel {:.2} %, r_rel {:.3} deg/100 m, ATE {:.3} m over {} frames",
-                    o.sequence, rel.t_rel_percent, rel.r_rel_deg_per_100m, o.ate_m, o.frames
+                    "{}: t_rel {:.2} %, r_rel {:.3} deg/100 m, ATE {:.3} m over {}",
+                    o.sequence,
+                    rel.t_rel_percent,
+                    rel.r_rel_deg_per_100m,
+                    o.ate_m,
+                    frame_range(o)
                 ),
                 None => format!(
-                    "{}: ATE {:.3} m over {} frames (too short for 100 m segments)",
-                    o.sequence, o.ate_m, o.frames
+                    "{}: ATE {:.3} m over {} (too short for 100 m segments)",
+                    o.sequence,
+                    o.ate_m,
+                    frame_range(o)
                 ),
             })
             .collect();
@@ -241,7 +351,22 @@ pub fn report(results: &[ModelResults]) -> String {
     md
 }
 
-/// Each model's estimated trajectories in KITTI pose format (cam-0 frame).
+/// Where a model's estimated trajectory of a sequence is written: the file
+/// names the frames it covers, as it holds no pose for the frames that
+/// were not predicted.
+pub fn trajectory_path(out: &Path, model: &str, odometry: &SequenceOdometry) -> PathBuf {
+    let last = odometry.first_frame + odometry.frames.saturating_sub(1);
+    out.join("trajectories")
+        .join(model.replace(' ', "_"))
+        .join(format!(
+            "{}_frames_{}-{last}.txt",
+            odometry.sequence, odometry.first_frame
+        ))
+}
+
+/// Each model's estimated trajectories in KITTI pose format, in the frame of
+/// the sequence's `poses/NN.txt` (its lines `first + 1..=last + 1` are the
+/// matching ground truth).
 pub fn write_trajectories(
     results: &[ModelResults],
     set: &SampleSet,
@@ -260,34 +385,33 @@ pub fn write_trajectories(
                 continue;
             };
             let tr = calib.cam0_from_velo();
-            let origin = odometry.ground_truth[0].inverse();
             let cam0: Vec<_> = odometry
                 .estimate
                 .iter()
-                .map(|p| cam0_pose_from_velo_pose(&(origin * p), &tr))
+                .map(|p| cam0_pose_from_velo_pose(p, &tr))
                 .collect();
-            let name = r.model.replace(' ', "_");
-            let path = out
-                .join("trajectories")
-                .join(name)
-                .join(format!("{}.txt", odometry.sequence));
-            fusenav_kitti::poses::write_poses(&path, &cam0)?;
+            fusenav_kitti::poses::write_poses(&trajectory_path(out, &r.model, odometry), &cam0)?;
         }
     }
     Ok(())
 }
 
-pub fn run(args: EvalArgs, device: &Device) -> anyhow::Result<()> {
+pub fn run(args: EvalArgs) -> anyhow::Result<()> {
+    let device = &args.device.device()?;
     let models = args
         .models
         .iter()
-        .map(|m| Model::load(m, device))
+        .map(|m| match Baseline::from_key(m) {
+            Some(_) => Model::load(m, device),
+            None => Model::load(&super::resolve(Path::new(m))?.to_string_lossy(), device),
+        })
         .collect::<anyhow::Result<Vec<_>>>()?;
-    let set = open_part(&args.data, &args.split, args.part)?;
+    let data = super::resolve(&args.data).context("finding the dataset root")?;
+    let set = open_part(&data, &args.split.into(), args.part.into())?;
     let results = evaluate_models(
         &models,
         &set,
-        &args.corruptions,
+        &corruptions(&args.corruptions),
         &args.severities,
         args.max_samples,
         device,
@@ -296,8 +420,45 @@ pub fn run(args: EvalArgs, device: &Device) -> anyhow::Result<()> {
     println!("{md}");
     let write = |name: &str, bytes: &[u8]| super::write_file(&args.out, name, bytes);
     write("report.md", md.as_bytes())?;
-    write("results.json", &serde_json::to_vec_pretty(&results)?)?;
+    write(
+        "results.json",
+        &serde_json::to_vec_pretty(&ResultsFile::new(&results))?,
+    )?;
     write_trajectories(&results, &set, &args.out)?;
     println!("wrote {}", args.out.display());
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::Parser;
+
+    use super::*;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        eval: EvalArgs,
+    }
+
+    fn parse(args: &[&str]) -> Result<EvalArgs, clap::Error> {
+        Cli::try_parse_from(["eval", "--model", "cv"].iter().chain(args)).map(|cli| cli.eval)
+    }
+
+    #[test]
+    fn corruptions_are_all_none_or_a_list() {
+        let list = |args: &[&str]| corruptions(&parse(args).unwrap().corruptions);
+        assert_eq!(list(&[]), Vec::new());
+        assert_eq!(list(&["--corruptions", "none"]), Vec::new());
+        assert_eq!(list(&["--corruptions", "all"]), Corruption::ALL.to_vec());
+        assert_eq!(
+            list(&["--corruptions", "lidar_fog,darkness,lidar_fog"]),
+            vec![Corruption::LidarFog, Corruption::Darkness]
+        );
+        let err = parse(&["--corruptions", "lidar_fog,fog"]).unwrap_err();
+        assert_eq!(err.kind(), clap::error::ErrorKind::InvalidValue);
+        assert!(err.to_string().contains("camera_fog, camera_rain"), "{err}");
+        let err = parse(&["--severities", "1,6"]).unwrap_err();
+        assert_eq!(err.kind(), clap::error::ErrorKind::ValueValidation);
+    }
 }

@@ -1,10 +1,18 @@
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use fusenav_kitti::inspect::{inspect_sequence, SequenceReport};
 
-/// Inspects every sequence found at `path` and prints the reports.
-pub fn run(path: &Path, max_scans: usize) -> anyhow::Result<()> {
-    for report in inspect(path, max_scans)? {
+#[derive(clap::Args, Debug)]
+pub struct InspectArgs {
+    path: PathBuf,
+    /// Read at most this many scans per sequence, spread evenly.
+    #[arg(long, default_value_t = 20)]
+    scans: usize,
+}
+
+/// Inspects every sequence found at the path and prints the reports.
+pub fn run(args: InspectArgs) -> anyhow::Result<()> {
+    for report in inspect(&args.path, args.scans)? {
         println!("{report}");
     }
     Ok(())

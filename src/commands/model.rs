@@ -3,7 +3,7 @@
 //! `--out`, also as a report (the paper's memory study, Fig. 4).
 
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use burn::prelude::Device;
@@ -16,12 +16,49 @@ use fusenav_model::summary::{summarize, ModelSummary};
 use fusenav_model::{FrameInput, FusionNetConfig, NavBatch, NavSample, Variant};
 use image::RgbImage;
 
-pub fn summary(
-    variant: Option<String>,
+#[derive(clap::Args, Debug)]
+pub struct ModelArgs {
+    #[command(subcommand)]
+    command: ModelCommand,
+}
+
+#[derive(clap::Subcommand, Debug)]
+enum ModelCommand {
+    Summary(SummaryArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct SummaryArgs {
+    /// Only this variant (default: all).
+    #[arg(long, value_parser = super::one_of(&Variant::ALL, |v| v.name()))]
+    variant: Option<Variant>,
+    /// Timed forward passes per module.
+    #[arg(long, default_value_t = 15)]
     repeats: usize,
-    out: Option<&Path>,
-    device: &Device,
-) -> anyhow::Result<()> {
+    /// Also write the tables (memory.md), their figures (memory.json) and
+    /// the full model's peak memory by module (memory.png, paper Fig. 4) here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Threads of the timed steps, which run on a rayon pool of that
+    /// size as in `fusenav run` (default: its --network-threads default).
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+pub fn run(args: ModelArgs) -> anyhow::Result<()> {
+    match args.command {
+        ModelCommand::Summary(args) => {
+            let pool = fusenav_runtime::network_pool(
+                args.threads
+                    .unwrap_or_else(fusenav_runtime::default_network_threads),
+            )?;
+            let device = super::device("cpu")?;
+            pool.install(|| summary(&args, &device))
+        }
+    }
+}
+
+fn summary(args: &SummaryArgs, device: &Device) -> anyhow::Result<()> {
     let root = fusenav_kitti::fixtures::kitti_fixtures()
         .map_err(anyhow::Error::msg)?
         .join("raw/2011_09_26");
@@ -32,21 +69,13 @@ pub fn summary(
         LEFT_COLOUR_CAMERA,
         fusenav_core::ImageSize::new(image.width(), image.height()),
     );
-    if let Some(name) = &variant {
-        anyhow::ensure!(
-            Variant::from_name(name).is_some(),
-            "unknown variant `{name}`"
-        );
-    }
-    let variants: Vec<Variant> = Variant::ALL
-        .into_iter()
-        .filter(|v| variant.as_deref().is_none_or(|n| n == v.name()))
-        .collect();
-    let summaries = summarize_variants(&variants, &image, &scan, &projection, repeats, device)?;
+    let variants = args.variant.map_or(Variant::ALL.to_vec(), |v| vec![v]);
+    let summaries =
+        summarize_variants(&variants, &image, &scan, &projection, args.repeats, device)?;
     for (_, section, _) in &summaries {
         println!("{section}");
     }
-    if let Some(out) = out {
+    if let Some(out) = &args.out {
         write_report(&summaries, out)?;
         println!("report: {}", out.join("memory.md").display());
     }

@@ -9,9 +9,61 @@ use burn::prelude::*;
 use fusenav_data::targets::goal_at;
 use fusenav_kitti::times::TimeCheck;
 use fusenav_model::Network;
-use fusenav_runtime::{run, NetworkInput, RunOptions, StreamingNetwork, DEFAULT_GOAL};
+use fusenav_runtime::{NetworkInput, RunOptions, StreamingNetwork, DEFAULT_GOAL};
 
 use super::video::{Scenes, Video};
+use super::DeviceArg;
+
+#[derive(clap::Args, Debug)]
+pub struct RunArgs {
+    path: PathBuf,
+    #[arg(long, default_value = "models/full")]
+    model: PathBuf,
+    /// Output folder (default runs/stream/<sequence>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Pace frames at their timestamps and drop those that come while busy.
+    #[arg(long)]
+    realtime: bool,
+    /// Also write a PNG a frame here: the camera image with the points
+    /// and paths, the predicted BEV grid, reliability and fusion weights.
+    #[arg(long)]
+    video: Option<PathBuf>,
+    /// Also write a Rerun recording (builds with the `rerun` feature):
+    /// the same overlays, the point cloud and the weights over time.
+    #[arg(long)]
+    rrd: Option<PathBuf>,
+    /// Frames left out of the FPS and latency statistics.
+    #[arg(long, default_value_t = 20)]
+    warmup: usize,
+    /// Threads of the network's step (default: one per core less the
+    /// sensor thread's, at least 1).
+    #[arg(long)]
+    network_threads: Option<usize>,
+    #[command(flatten)]
+    device: DeviceArg,
+}
+
+pub fn run(args: RunArgs) -> anyhow::Result<()> {
+    let out = args.out.unwrap_or_else(|| default_out(&args.path));
+    let options = RunOptions {
+        realtime: args.realtime,
+        warmup_frames: args.warmup,
+        network_threads: args
+            .network_threads
+            .unwrap_or_else(fusenav_runtime::default_network_threads),
+        ..RunOptions::default()
+    };
+    run_sequence(
+        &args.path,
+        &super::resolve(&args.model)?,
+        &out,
+        &options,
+        args.video.as_deref(),
+        args.rrd.as_deref(),
+        &args.device.device()?,
+    )
+}
 
 /// Peak resident memory of this process, from the kernel.
 fn peak_rss_mb() -> Option<f64> {
@@ -21,7 +73,8 @@ fn peak_rss_mb() -> Option<f64> {
     Some(kb / 1024.0)
 }
 
-pub fn run_sequence(
+/// Streams the sequence at `path` through the model at `model` into `out`.
+fn run_sequence(
     path: &Path,
     model: &Path,
     out: &Path,
@@ -60,7 +113,7 @@ pub fn run_sequence(
     let mut recording = rrd.map(super::recording::Recording::new).transpose()?;
     // Each frame is re-read once for all the visual outputs asked for.
     let scenes = (video.is_some() || rrd.is_some()).then(|| Scenes::new(&sequence, DEFAULT_GOAL));
-    let summary = run(&sequence, &mut prep, &mut policy, options, &mut |frame| {
+    let summary = fusenav_runtime::run(&sequence, &mut prep, &mut policy, options, &mut |frame| {
         for fault in &frame.faults {
             eprintln!("warning: {fault}");
         }
@@ -138,6 +191,6 @@ pub fn run_sequence(
     Ok(())
 }
 
-pub fn default_out(path: &Path) -> PathBuf {
+fn default_out(path: &Path) -> PathBuf {
     PathBuf::from("runs/stream").join(path.file_name().unwrap_or_default())
 }

@@ -5,19 +5,44 @@ use anyhow::Context;
 use fusenav_synth::{SynthConfig, TrajectorySource};
 use indicatif::{ProgressBar, ProgressStyle};
 
-/// Reads a generator config and settles where its KITTI trajectories come
-/// from: `--kitti-odometry`, else the config's folder, else
-/// `$FUSENAV_KITTI/odometry`. With `procedural_fallback`, sequences that
-/// would drive a KITTI trajectory become procedural when none is found.
+/// The generator config of `fusenav synth` and of the demo.
+pub const DEFAULT_CONFIG: &str = "configs/synth_default.toml";
+
+#[derive(clap::Args, Debug)]
+pub struct SynthArgs {
+    /// Generator config (TOML).
+    #[arg(long, default_value = DEFAULT_CONFIG)]
+    config: PathBuf,
+    /// Odometry root to write: OUT/sequences/NN, OUT/poses/NN.txt.
+    #[arg(long, default_value = "data/synth")]
+    out: PathBuf,
+    /// KITTI odometry root with the real trajectories (poses/, sequences/NN/times.txt).
+    #[arg(long)]
+    kitti_odometry: Option<PathBuf>,
+}
+
+/// Reads a generator config (found as [`super::resolve`] finds inputs) and
+/// settles where its KITTI trajectories come from: `--kitti-odometry`, else
+/// the config's folder (relative to the working directory, else to the
+/// repository), else `$FUSENAV_KITTI/odometry`. With `procedural_fallback`,
+/// sequences that would drive a KITTI trajectory become procedural when none
+/// is found.
 pub fn load_config(
     path: &Path,
     kitti_odometry: Option<PathBuf>,
     procedural_fallback: bool,
 ) -> anyhow::Result<SynthConfig> {
+    let path = &super::resolve(path)?;
     let mut config = SynthConfig::read(path)?;
     let has_poses = |dir: &Path| dir.join("poses").is_dir();
+    let kitti_odometry = kitti_odometry
+        .map(|dir| super::resolve(&dir).context("finding --kitti-odometry"))
+        .transpose()?;
     let found = kitti_odometry
-        .or_else(|| config.kitti_odometry.clone().filter(|d| has_poses(d)))
+        .or_else(|| {
+            let dir = super::resolve(config.kitti_odometry.as_deref()?).ok()?;
+            has_poses(&dir).then_some(dir)
+        })
         .or_else(|| {
             fusenav_kitti::fixtures::kitti_fixtures()
                 .ok()
@@ -67,8 +92,9 @@ pub fn generate(config: &SynthConfig, out: &Path) -> anyhow::Result<fusenav_synt
     Ok(summary)
 }
 
-pub fn run(config: &Path, out: &Path, kitti_odometry: Option<PathBuf>) -> anyhow::Result<()> {
-    let config = load_config(config, kitti_odometry, false)?;
+pub fn run(args: SynthArgs) -> anyhow::Result<()> {
+    let config = load_config(&args.config, args.kitti_odometry, false)?;
+    let out = &args.out;
     let summary = generate(&config, out)?;
     println!(
         "{}: {} sequences, {} frames written ({} already there), {:.1} MB, {:.2} frames/s",

@@ -1,18 +1,39 @@
 use std::path::{Path, PathBuf};
 
+use anyhow::Context;
 use burn::prelude::Device;
 use fusenav_train::trainer::StepProgress;
 use fusenav_train::{train, TrainConfig, TrainOptions};
 use indicatif::{ProgressBar, ProgressStyle};
 
+use super::DeviceArg;
+
+#[derive(clap::Args, Debug)]
+#[command(mut_arg("device", |arg| arg.help(
+    "cpu (burn's flex backend), or wgpu[:N] / cuda[:N] when built with that feature; \
+     a comma-separated list (cuda:0,cuda:1) trains data parallel, each device taking \
+     a share of every batch"
+)))]
 pub struct TrainArgs {
-    pub config: PathBuf,
-    pub data: Option<PathBuf>,
-    pub run: Option<PathBuf>,
-    pub resume: bool,
-    pub max_epochs: Option<usize>,
-    /// The first trains; each further one takes a share of every batch.
-    pub devices: Vec<Device>,
+    /// Training config (TOML).
+    #[arg(long)]
+    config: PathBuf,
+    /// Dataset root (overrides the config's): a KITTI odometry folder.
+    #[arg(long)]
+    data: Option<PathBuf>,
+    /// Run folder (default runs/<config name>).
+    #[arg(long)]
+    run: Option<PathBuf>,
+    /// Continue the run from its last checkpoint.
+    #[arg(long)]
+    resume: bool,
+    /// The epoch budget (overrides the config's `recipe.max_epochs`), to
+    /// train peers with the same budget.
+    #[arg(long)]
+    max_epochs: Option<usize>,
+    // The first device trains; each further one takes a share of every batch.
+    #[command(flatten)]
+    device: DeviceArg,
 }
 
 /// `runs/<config file stem>` unless given.
@@ -24,18 +45,22 @@ fn run_dir(config: &Path, run: Option<PathBuf>) -> PathBuf {
 }
 
 pub fn run(args: TrainArgs) -> anyhow::Result<()> {
-    let mut config = TrainConfig::read(&args.config)?;
+    let devices = args.device.devices()?;
+    let mut config = TrainConfig::read(&super::resolve(&args.config)?)?;
     if let Some(data) = args.data {
         config.dataset.root = data;
     }
+    // Relative to the working directory, else to the repository, as the config is.
+    config.dataset.root =
+        super::resolve(&config.dataset.root).context("finding the dataset root")?;
     if let Some(max_epochs) = args.max_epochs {
         config.recipe.max_epochs = max_epochs;
     }
     let options = TrainOptions {
         run_dir: run_dir(&args.config, args.run),
         resume: args.resume,
-        device: args.devices.first().cloned().unwrap_or_else(Device::flex),
-        replicas: args.devices.iter().skip(1).cloned().collect(),
+        device: devices.first().cloned().unwrap_or_else(Device::flex),
+        replicas: devices.iter().skip(1).cloned().collect(),
         stop_after_steps: None,
     };
     let bar = ProgressBar::new(0).with_style(

@@ -7,6 +7,7 @@
 //! `p_in_a = a_from_b * p_in_b` reads true.
 
 pub mod atomic;
+pub mod driving;
 pub mod nav;
 pub mod projection;
 pub mod route;

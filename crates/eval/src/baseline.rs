@@ -1,10 +1,15 @@
-//! Non-learned baselines that extrapolate the last observed motion.
-//! - Constant velocity repeats it: speed and turn rate.
+//! Non-learned baselines.
+//! - Constant velocity repeats the last observed motion: speed and turn rate.
 //! - Goal arc keeps its speed along the arc to the goal point (the route).
+//! - The oracle drives by the generator's expert rules from the expert's
+//!   labelled state of the current frame (its speed, the road's speed, the
+//!   vehicle ahead, where it must stop), along the route's known geometry:
+//!   privileged perception and no knowledge of future events. It shows
+//!   the ceiling that perception must reach.
 //!
-//! Both see ground-truth past motion (which no network input holds), so
-//! they are strong references for short horizons: a learned model that
-//! cannot beat them has not learned to navigate.
+//! Constant velocity and goal arc see ground-truth past motion (which no
+//! network input holds), so they are strong references for short horizons:
+//! a learned model that cannot beat them has not learned to navigate.
 
 use fusenav_core::route::{arc_positions, curvature_to};
 use fusenav_core::se3::repeated_positions;
@@ -13,23 +18,31 @@ use fusenav_data::targets::{
 };
 use fusenav_data::{Command, SampleData};
 
+use fusenav_core::driving::{Ahead, DriverStyle};
 use fusenav_core::nav::Decision;
 use fusenav_data::Predictor;
+use fusenav_kitti::sidecar::ExpertRecord;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Baseline {
     ConstantVelocity,
     GoalArc,
+    Oracle,
 }
 
 impl Baseline {
-    pub const ALL: [Baseline; 2] = [Baseline::ConstantVelocity, Baseline::GoalArc];
+    pub const ALL: [Baseline; 3] = [
+        Baseline::ConstantVelocity,
+        Baseline::GoalArc,
+        Baseline::Oracle,
+    ];
 
     /// The name on the command line.
     pub fn key(self) -> &'static str {
         match self {
             Baseline::ConstantVelocity => "cv",
             Baseline::GoalArc => "arc",
+            Baseline::Oracle => "oracle",
         }
     }
 
@@ -50,12 +63,22 @@ impl Baseline {
         let step = pose_from_relative_vector(&last);
         let horizon = COMMAND_HORIZON as f64;
         let speed = step.translation.vector.xy().norm(); // metres a frame
-        let (positions, heading_deg) = match self {
-            Baseline::ConstantVelocity => (
+        let expert = sample.tags.as_ref().and_then(|t| t.expert.as_ref());
+        let (positions, heading_deg) = match (self, expert) {
+            (Baseline::Oracle, Some(expert)) => {
+                let route = Route::new(&sample.targets.waypoints);
+                let travel = oracle_travel(expert);
+                let (_, heading) = route.at(travel[WAYPOINTS - 1]);
+                (
+                    travel.iter().map(|&s| route.at(s).0).collect(),
+                    heading.to_degrees(),
+                )
+            }
+            (Baseline::ConstantVelocity | Baseline::Oracle, _) => (
                 repeated_positions(&step, WAYPOINT_STRIDE, WAYPOINTS),
                 fusenav_core::se3::yaw(&step).to_degrees() * horizon,
             ),
-            Baseline::GoalArc => {
+            (Baseline::GoalArc, _) => {
                 let goal = sample.targets.goal;
                 (
                     arc_positions(goal, speed * WAYPOINT_STRIDE as f64, WAYPOINTS),
@@ -74,11 +97,96 @@ impl Baseline {
     }
 }
 
+/// Simulation steps of the oracle per frame, as the expert's.
+const ORACLE_SUBSTEPS: usize = 4;
+
+/// The distance the expert's rules drive from `expert`'s state by each
+/// waypoint's frame, the vehicle ahead keeping its speed and the stop
+/// staying where it is.
+fn oracle_travel(expert: &ExpertRecord) -> [f64; WAYPOINTS] {
+    let style = DriverStyle::default();
+    let dt = 0.1 / ORACLE_SUBSTEPS as f32;
+    let (mut v, mut a, mut s) = (expert.speed_mps, 0.0f32, 0.0f32);
+    let mut travel = [0.0; WAYPOINTS];
+    for step in 0..WAYPOINTS * WAYPOINT_STRIDE * ORACLE_SUBSTEPS {
+        let t = step as f32 * dt;
+        let lead = expert.lead.map(|(gap, speed)| Ahead {
+            gap_m: gap + speed * t - s,
+            speed,
+        });
+        let stop = expert.stop_m.map(|gap| Ahead {
+            gap_m: gap - s,
+            speed: 0.0,
+        });
+        let ahead = lead
+            .into_iter()
+            .chain(stop)
+            .min_by(|x, y| x.gap_m.total_cmp(&y.gap_m));
+        let (wanted, _) = style.idm(v, expert.road_speed_mps, ahead);
+        a = style.bounded(a, wanted, dt);
+        v = (v + a * dt).max(0.0);
+        s += v * dt;
+        let done = step + 1;
+        if done % (WAYPOINT_STRIDE * ORACLE_SUBSTEPS) == 0 {
+            travel[done / (WAYPOINT_STRIDE * ORACLE_SUBSTEPS) - 1] = f64::from(s);
+        }
+    }
+    travel
+}
+
+/// The route ahead as a polyline from the ego through the true waypoints
+/// (its geometry is the map's), continued straight beyond the last.
+struct Route {
+    points: Vec<[f64; 2]>,
+    along: Vec<f64>,
+}
+
+impl Route {
+    fn new(waypoints: &[[f32; 2]]) -> Self {
+        let mut points = vec![[0.0, 0.0]];
+        for w in waypoints {
+            let p = [f64::from(w[0]), f64::from(w[1])];
+            let last = points[points.len() - 1];
+            if (p[0] - last[0]).hypot(p[1] - last[1]) > 0.05 {
+                points.push(p);
+            }
+        }
+        if points.len() == 1 {
+            points.push([1.0, 0.0]);
+        }
+        let mut along = vec![0.0];
+        for w in points.windows(2) {
+            along.push(along[along.len() - 1] + (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]));
+        }
+        Self { points, along }
+    }
+
+    /// The point `s` metres along, and the heading there (radians).
+    fn at(&self, s: f64) -> ([f32; 2], f64) {
+        let k = self
+            .along
+            .partition_point(|&x| x <= s)
+            .clamp(1, self.points.len() - 1)
+            - 1;
+        let (a, b) = (self.points[k], self.points[k + 1]);
+        let length = (self.along[k + 1] - self.along[k]).max(1e-9);
+        let f = (s - self.along[k]) / length;
+        (
+            [
+                (a[0] + (b[0] - a[0]) * f) as f32,
+                (a[1] + (b[1] - a[1]) * f) as f32,
+            ],
+            (b[1] - a[1]).atan2(b[0] - a[0]),
+        )
+    }
+}
+
 impl Predictor for Baseline {
     fn name(&self) -> String {
         match self {
             Baseline::ConstantVelocity => "constant velocity".into(),
             Baseline::GoalArc => "goal arc".into(),
+            Baseline::Oracle => "oracle".into(),
         }
     }
 

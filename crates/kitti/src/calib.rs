@@ -247,8 +247,12 @@ pub fn read_raw_calib(date_dir: &Path) -> Result<Calibration> {
 /// (`R`, `T`): Velodyne coordinates from IMU coordinates.
 pub fn read_raw_velo_from_imu(date_dir: &Path) -> Result<Pose> {
     let path = date_dir.join("calib_imu_to_velo.txt");
-    let text = read_text(&path)?;
-    let kv = KeyValues::parse(&path, &text)?;
+    parse_raw_velo_from_imu(&path, &read_text(&path)?)
+}
+
+/// Parses `calib_imu_to_velo.txt` text (`R`, `T`); `path` names it in errors.
+pub fn parse_raw_velo_from_imu(path: &Path, text: &str) -> Result<Pose> {
+    let kv = KeyValues::parse(path, text)?;
     kv.require(&["R", "T"])?;
     Ok(pose_from_matrix(&homogeneous(
         &kv.matrix3("R")?,

@@ -14,7 +14,7 @@ use crate::error::{KittiError, Result};
 use crate::image::image_size;
 use crate::poses::write_poses;
 use crate::sequence::{open_raw_drive, Sequence};
-use crate::velodyne::BYTES_PER_POINT;
+use crate::velodyne::check_size;
 
 /// Raw camera folders and their odometry names.
 const CAMERAS: [(&str, &str); 4] = [
@@ -117,8 +117,10 @@ fn write_sequence(
         .collect();
     let (mut images, mut scans) = (0, 0);
     for i in 0..drive.len() {
+        // Frames are renumbered 0.. in order: a drive's gaps close up.
+        let id = &drive.frames[i].id;
         for (raw, odo) in &cameras {
-            let from = raw.join(format!("{i:010}.png"));
+            let from = raw.join(format!("{id}.png"));
             if from.exists() {
                 image_size(&from)?;
                 let to = odo.join(format!("{i:06}.png"));
@@ -129,12 +131,7 @@ fn write_sequence(
         let from = &drive.frames[i].scan;
         if from.exists() {
             let len = fs::metadata(from).map_err(io(from))?.len();
-            if len % BYTES_PER_POINT as u64 != 0 {
-                return Err(KittiError::ScanSize {
-                    path: from.clone(),
-                    len,
-                });
-            }
+            check_size(from, len)?;
             let to = staging.join("velodyne").join(format!("{i:06}.bin"));
             fusenav_core::atomic::copy(from, &to).map_err(io(&to))?;
             scans += 1;

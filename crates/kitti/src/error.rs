@@ -46,11 +46,21 @@ pub enum KittiError {
         found: usize,
         expected: usize,
     },
-    #[error("{path}: {found} timestamps for {expected} frames")]
-    TimeCount {
+    #[error("{path}: {found} timestamps, but {} numbered past them: {}", files_are(*count), list_files(files, *count))]
+    FilesPastTimes {
         path: PathBuf,
         found: usize,
-        expected: usize,
+        /// How many files are numbered past the last timestamp...
+        count: usize,
+        /// ...and the first few of them.
+        files: Vec<PathBuf>,
+    },
+    #[error("{path}: {len} bytes, more than the {limit} bytes a {what} may have")]
+    TooLarge {
+        path: PathBuf,
+        len: u64,
+        limit: u64,
+        what: &'static str,
     },
     #[error("{path}:{line}: timestamp {value} s does not increase (previous {previous} s)")]
     TimesNotMonotonic {
@@ -97,9 +107,67 @@ impl KittiError {
     }
 }
 
-/// Reads a whole text file, naming it in the error.
+fn files_are(count: usize) -> String {
+    if count == 1 {
+        "1 file is".into()
+    } else {
+        format!("{count} files are")
+    }
+}
+
+fn list_files(files: &[PathBuf], count: usize) -> String {
+    let mut text = files
+        .iter()
+        .map(|f| f.display().to_string())
+        .collect::<Vec<_>>()
+        .join(", ");
+    if count > files.len() {
+        text.push_str(&format!(" and {} more", count - files.len()));
+    }
+    text
+}
+
+/// The most bytes a text file of any KITTI layout (calibration, poses,
+/// timestamps, oxts, the sidecar's JSON) is read from: the largest KITTI
+/// publishes, sequence 02's 4661 poses, is 0.6 MB.
+pub const MAX_TEXT_BYTES: u64 = 64 << 20;
+
+/// Reads a whole file of at most `limit` bytes, naming it in the error: a
+/// larger one (a huge sparse file, a device) is refused before anything is
+/// allocated for it, never read into memory.
+pub fn read_capped(path: &Path, limit: u64, what: &'static str) -> Result<Vec<u8>> {
+    use std::io::Read;
+    let io_err = |e| KittiError::io(path, e);
+    let file = std::fs::File::open(path).map_err(io_err)?;
+    let len = file.metadata().map_err(io_err)?.len();
+    let too_large = |len| KittiError::TooLarge {
+        path: path.to_path_buf(),
+        len,
+        limit,
+        what,
+    };
+    if len > limit {
+        return Err(too_large(len));
+    }
+    // `len` is at most `limit`; the `take` bounds files whose length the
+    // metadata does not tell (pipes, /proc) or that grow while read.
+    let mut bytes = Vec::with_capacity(len as usize);
+    file.take(limit + 1)
+        .read_to_end(&mut bytes)
+        .map_err(io_err)?;
+    if bytes.len() as u64 > limit {
+        return Err(too_large(bytes.len() as u64));
+    }
+    Ok(bytes)
+}
+
+/// Reads a whole text file (at most [`MAX_TEXT_BYTES`]), naming it in the error.
 pub(crate) fn read_text(path: &Path) -> Result<String> {
-    let bytes = std::fs::read(path).map_err(|e| KittiError::io(path, e))?;
+    text_from_bytes(path, read_capped(path, MAX_TEXT_BYTES, "text file")?)
+}
+
+/// The bytes of a text file as UTF-8 text, naming the first line that is not.
+pub fn text_from_bytes(path: &Path, bytes: Vec<u8>) -> Result<String> {
     String::from_utf8(bytes).map_err(|e| {
         KittiError::syntax(
             path,

@@ -11,6 +11,11 @@ use crate::error::{KittiError, Result};
 
 const PNG_SIGNATURE: &[u8; 8] = b"\x89PNG\r\n\x1a\n";
 
+/// The largest image file read: a KITTI PNG (1242x375 RGB) is under 1 MB,
+/// so 64 MB is far beyond any camera's; a larger file (a huge sparse one) is
+/// refused before a buffer is allocated for it.
+pub const MAX_IMAGE_BYTES: u64 = 64 << 20;
+
 fn image_error(path: &Path, reason: impl ToString) -> KittiError {
     KittiError::Image {
         path: path.to_path_buf(),
@@ -31,9 +36,33 @@ fn check_signature(path: &Path, bytes: &[u8]) -> Result<()> {
     }
 }
 
-/// Decodes PNG bytes to RGB (grey images are expanded).
-pub fn decode_png(path: &Path, bytes: &[u8]) -> Result<RgbImage> {
+/// Checks the chunks the decoder would trust: a `PLTE` must hold whole
+/// RGB entries. The `png` decoder (0.18) accepts any length of 3..=768
+/// and then indexes past the end of a palette of 4, 7, ... bytes when it
+/// expands an indexed image (a panic the fuzz driver found).
+fn check_chunks(path: &Path, bytes: &[u8]) -> Result<()> {
+    let mut at = PNG_SIGNATURE.len();
+    while let Some(head) = bytes.get(at..at + 8) {
+        let len = u32::from_be_bytes([head[0], head[1], head[2], head[3]]) as usize;
+        if &head[4..8] == b"PLTE" && len % 3 != 0 {
+            return Err(image_error(
+                path,
+                format!("its PLTE chunk of {len} bytes is not a whole number of RGB entries"),
+            ));
+        }
+        if &head[4..8] == b"IEND" {
+            break;
+        }
+        at = at.saturating_add(12).saturating_add(len);
+    }
+    Ok(())
+}
+
+/// Decodes PNG bytes as they are stored (any colour type), with the
+/// checks and limits of [`decode_png`].
+pub fn decode_png_any(path: &Path, bytes: &[u8]) -> Result<image::DynamicImage> {
     check_signature(path, bytes)?;
+    check_chunks(path, bytes)?;
     let mut reader = ImageReader::with_format(std::io::Cursor::new(bytes), ImageFormat::Png);
     // KITTI images are about 0.5 MP; refuse absurd headers before allocating.
     let mut limits = image::Limits::default();
@@ -41,23 +70,40 @@ pub fn decode_png(path: &Path, bytes: &[u8]) -> Result<RgbImage> {
     limits.max_image_height = Some(16_384);
     limits.max_alloc = Some(1 << 30);
     reader.limits(limits);
-    let decoded = reader.decode().map_err(|e| image_error(path, e))?;
-    Ok(decoded.into_rgb8())
+    reader.decode().map_err(|e| image_error(path, e))
+}
+
+/// Decodes PNG bytes to RGB (grey images are expanded).
+pub fn decode_png(path: &Path, bytes: &[u8]) -> Result<RgbImage> {
+    Ok(decode_png_any(path, bytes)?.into_rgb8())
+}
+
+/// Reads a PNG file (at most [`MAX_IMAGE_BYTES`]), naming it in the error.
+pub fn read_png_bytes(path: &Path) -> Result<Vec<u8>> {
+    crate::error::read_capped(path, MAX_IMAGE_BYTES, "PNG image")
 }
 
 /// Reads and decodes a PNG image.
 pub fn read_image(path: &Path) -> Result<RgbImage> {
-    let bytes = std::fs::read(path).map_err(|e| KittiError::io(path, e))?;
-    decode_png(path, &bytes)
+    decode_png(path, &read_png_bytes(path)?)
 }
 
 /// The size of a PNG image from its header, without decoding the pixels.
 pub fn image_size(path: &Path) -> Result<ImageSize> {
     use std::io::Read;
-    let mut head = [0u8; 24];
-    let mut file = std::fs::File::open(path).map_err(|e| KittiError::io(path, e))?;
-    let n = file.read(&mut head).map_err(|e| KittiError::io(path, e))?;
-    check_signature(path, &head[..n])?;
+    let mut head = Vec::with_capacity(24);
+    let file = std::fs::File::open(path).map_err(|e| KittiError::io(path, e))?;
+    file.take(24)
+        .read_to_end(&mut head)
+        .map_err(|e| KittiError::io(path, e))?;
+    png_size(path, &head)
+}
+
+/// The size a PNG's header gives (its first 24 bytes suffice).
+pub fn png_size(path: &Path, head: &[u8]) -> Result<ImageSize> {
+    let n = head.len().min(24);
+    let head = &head[..n];
+    check_signature(path, head)?;
     if n < 24 || &head[12..16] != b"IHDR" {
         return Err(image_error(path, "the PNG header is truncated"));
     }

@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 use crate::calib::format_3x4;
 use crate::error::Result;
 use crate::poses::path_length;
-use crate::sequence::{colour_projection, Layout, Observation, Sequence};
+use crate::sequence::{colour_projection, Layout, Numbering, Observation, Sequence};
 use crate::times::TimeSource;
 use fusenav_core::ImageSize;
 
@@ -73,6 +73,8 @@ pub struct SequenceReport {
     pub path_length_m: Option<f64>,
     pub calibration: Option<String>,
     pub scans: ScanStats,
+    /// Gaps in the frame numbers, files that are not frames.
+    pub numbering: Numbering,
 }
 
 /// Inspects one sequence, reading at most `max_scans` scans spread evenly over it.
@@ -140,6 +142,7 @@ pub fn inspect_sequence(sequence: &Sequence, max_scans: usize) -> Result<Sequenc
         path_length_m: sequence.cam0_poses.as_deref().map(path_length),
         calibration,
         scans,
+        numbering: sequence.numbering.clone(),
     })
 }
 
@@ -162,6 +165,12 @@ impl std::fmt::Display for SequenceReport {
             }
         )?;
         writeln!(f, "  scans: {} present", self.scans_present)?;
+        if let Some((first, last)) = self.numbering.span {
+            if (first, last) != (0, self.frames.saturating_sub(1) as u64) {
+                writeln!(f, "  files numbered {first}..={last}")?;
+            }
+        }
+        write!(f, "{}", self.numbering)?;
         let s = &self.scans;
         if s.scans_read > 0 {
             writeln!(

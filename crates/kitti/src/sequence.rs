@@ -71,6 +71,91 @@ pub struct FrameFiles {
     pub scan: PathBuf,
 }
 
+/// The most frames a sequence may have. KITTI's longest sequences and
+/// drives have under 5000; a timestamp file giving more is refused rather
+/// than sized into memory (each frame holds its file paths).
+pub const MAX_FRAMES: usize = 1_000_000;
+
+/// How a sequence's files are numbered, as `inspect` reports it: the frames
+/// are the numbers the timestamps give (0..N), or without timestamps the
+/// numbers that have a file; nothing else about the numbers is sized into
+/// memory.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Numbering {
+    /// The lowest and highest frame number that has a scan or an image.
+    pub span: Option<(u64, u64)>,
+    /// Runs of frame numbers (first, last, inclusive) of the sequence with
+    /// neither a scan nor an image: missing frames where timestamps give
+    /// the frames, numbers skipped between two frames where they do not.
+    pub gaps: Vec<(u64, u64)>,
+    /// Files numbered past the last timestamp: not frames of the sequence
+    /// (a lenient reading lists them; a strict one fails naming them).
+    pub past_times: Vec<PathBuf>,
+    /// Files in a frame folder, with its extension, whose name is not a
+    /// frame number of the layout (`5.bin` where `0000000005.bin` is meant,
+    /// `notes.bin`, a number past 2^64): not frames of the sequence.
+    pub odd_names: Vec<PathBuf>,
+}
+
+impl Numbering {
+    /// Whether anything is worth reporting: a gap, a stray or odd file.
+    pub fn is_clean(&self) -> bool {
+        self.gaps.is_empty() && self.past_times.is_empty() && self.odd_names.is_empty()
+    }
+}
+
+/// At most this many items of a list are spelled out in a report line.
+const LISTED: usize = 3;
+
+fn listed<T>(items: &[T], show: impl Fn(&T) -> String) -> String {
+    let mut text = items
+        .iter()
+        .take(LISTED)
+        .map(show)
+        .collect::<Vec<_>>()
+        .join(", ");
+    if items.len() > LISTED {
+        text.push_str(&format!(" and {} more", items.len() - LISTED));
+    }
+    text
+}
+
+impl std::fmt::Display for Numbering {
+    /// One line per finding, each starting with two spaces; nothing when clean.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if !self.gaps.is_empty() {
+            let frames: u128 = self.gaps.iter().map(|&(a, b)| u128::from(b - a) + 1).sum();
+            writeln!(
+                f,
+                "  numbering gaps: {} run(s) of {frames} frame number(s) with no scan and no image: {}",
+                self.gaps.len(),
+                listed(&self.gaps, |(a, b)| if a == b {
+                    a.to_string()
+                } else {
+                    format!("{a}..={b}")
+                })
+            )?;
+        }
+        if !self.past_times.is_empty() {
+            writeln!(
+                f,
+                "  not frames: {} file(s) numbered past the last timestamp: {}",
+                self.past_times.len(),
+                listed(&self.past_times, |p| p.display().to_string())
+            )?;
+        }
+        if !self.odd_names.is_empty() {
+            writeln!(
+                f,
+                "  not frames: {} file(s) whose name is no frame number: {}",
+                self.odd_names.len(),
+                listed(&self.odd_names, |p| p.display().to_string())
+            )?;
+        }
+        Ok(())
+    }
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub enum Calibrations {
     /// One calibration for every frame (odometry, raw).
@@ -105,6 +190,8 @@ pub struct Sequence {
     /// Image size of the sequence, from the first image present (None for
     /// object data, whose frames differ, or when no image exists).
     pub image_size: Option<ImageSize>,
+    /// Gaps in the frame numbers and files that are not frames.
+    pub numbering: Numbering,
 }
 
 impl Sequence {
@@ -294,35 +381,121 @@ fn sorted_dirs(path: &Path) -> Result<Vec<PathBuf>> {
     Ok(dirs)
 }
 
-/// The numbered files `dir/NNNN.ext`, as (index, stem), sorted by index.
-fn numbered_files(dir: &Path, ext: &str) -> Result<Vec<(usize, String)>> {
-    if !dir.is_dir() {
-        return Ok(Vec::new());
+/// The frame number a file stem spells in a layout whose stems are `width`
+/// digits (`%06d`, `%010d`): only the canonical spelling counts, so that a
+/// frame's path can be rebuilt from its number.
+fn frame_number(stem: &str, width: usize) -> Option<u64> {
+    if !stem.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
     }
-    let mut out = Vec::new();
-    for entry in std::fs::read_dir(dir).map_err(|e| KittiError::io(dir, e))? {
-        let path = entry.map_err(|e| KittiError::io(dir, e))?.path();
-        if path.extension().and_then(|e| e.to_str()) != Some(ext) {
-            continue;
-        }
-        let Some(stem) = path.file_stem().and_then(|s| s.to_str()) else {
-            continue;
-        };
-        if let Ok(index) = stem.parse::<usize>() {
-            out.push((index, stem.to_string()));
-        }
-    }
-    out.sort();
-    Ok(out)
+    let number: u64 = stem.parse().ok()?;
+    (format!("{number:0width$}") == stem).then_some(number)
 }
 
-/// Frame count of a numbered sequence: the highest index found plus one.
-fn frame_count(lists: &[&[(usize, String)]]) -> usize {
-    lists
-        .iter()
-        .filter_map(|l| l.last().map(|(i, _)| i + 1))
-        .max()
-        .unwrap_or(0)
+/// The frame files found in frame folders: their numbers (sorted, each
+/// once) and the files there whose names are no frame number.
+#[derive(Default)]
+struct FoundFiles {
+    numbers: Vec<u64>,
+    odd_names: Vec<PathBuf>,
+}
+
+impl FoundFiles {
+    /// Reads the `(folder, extension)` pairs; a missing folder has no files.
+    fn read(folders: &[(PathBuf, &str)], width: usize) -> Result<Self> {
+        let mut found = Self::default();
+        for (dir, ext) in folders {
+            if !dir.is_dir() {
+                continue;
+            }
+            for entry in std::fs::read_dir(dir).map_err(|e| KittiError::io(dir, e))? {
+                let path = entry.map_err(|e| KittiError::io(dir, e))?.path();
+                if path.extension().and_then(|e| e.to_str()) != Some(ext) {
+                    continue;
+                }
+                match path
+                    .file_stem()
+                    .and_then(|s| s.to_str())
+                    .and_then(|s| frame_number(s, width))
+                {
+                    Some(number) => found.numbers.push(number),
+                    None => found.odd_names.push(path),
+                }
+            }
+        }
+        found.numbers.sort_unstable();
+        found.numbers.dedup();
+        found.odd_names.sort();
+        Ok(found)
+    }
+}
+
+/// The frames of a sequence and how its files are numbered: with `stamps`
+/// (the timestamp file and its count N) the frames are 0..N and files
+/// numbered past them are not frames (an error naming them with
+/// [`TimeCheck::Strict`]); without, the frames are the numbers with a file.
+/// `files_of(number)` gives the frame files of a number, to name strays.
+fn frame_numbers(
+    found: FoundFiles,
+    stamps: Option<(&Path, usize)>,
+    check: TimeCheck,
+    files_of: impl Fn(u64) -> [PathBuf; 2],
+) -> Result<(Vec<u64>, Numbering)> {
+    let span = found.numbers.first().zip(found.numbers.last());
+    let mut numbering = Numbering {
+        span: span.map(|(&a, &b)| (a, b)),
+        odd_names: found.odd_names,
+        ..Numbering::default()
+    };
+    let frames = match stamps {
+        Some((path, count)) => {
+            if count > MAX_FRAMES {
+                return Err(KittiError::layout(
+                    path,
+                    format!(
+                        "{count} timestamps: more than the {MAX_FRAMES} frames a sequence may have"
+                    ),
+                ));
+            }
+            let past: Vec<u64> = found
+                .numbers
+                .iter()
+                .copied()
+                .filter(|&n| n >= count as u64)
+                .collect();
+            numbering.past_times = past
+                .iter()
+                .flat_map(|&n| files_of(n))
+                .filter(|p| p.exists())
+                .collect();
+            if !past.is_empty() && check == TimeCheck::Strict {
+                return Err(KittiError::FilesPastTimes {
+                    path: path.to_path_buf(),
+                    found: count,
+                    count: numbering.past_times.len(),
+                    files: numbering.past_times.iter().take(LISTED).cloned().collect(),
+                });
+            }
+            (0..count as u64).collect::<Vec<_>>()
+        }
+        None => found.numbers.clone(),
+    };
+    // Runs of numbers with no file among the frames' numbers.
+    let in_frames = |n: u64| stamps.is_none_or(|(_, count)| n < count as u64);
+    let mut next = match stamps {
+        Some(_) => 0,
+        None => span.map_or(0, |(&first, _)| first),
+    };
+    for &n in found.numbers.iter().filter(|&&n| in_frames(n)) {
+        if n > next {
+            numbering.gaps.push((next, n - 1));
+        }
+        next = n.saturating_add(1);
+    }
+    if let Some((_, count)) = stamps.filter(|&(_, count)| next < count as u64) {
+        numbering.gaps.push((next, count as u64 - 1));
+    }
+    Ok((frames, numbering))
 }
 
 fn first_image_size(frames: &[FrameFiles]) -> Result<Option<ImageSize>> {
@@ -353,31 +526,34 @@ pub fn open_odometry_sequence_with(dir: &Path, check: TimeCheck) -> Result<Seque
         .and_then(|n| n.to_str())
         .unwrap_or_default()
         .to_string();
-    let scans = numbered_files(&dir.join("velodyne"), "bin")?;
-    let images = numbered_files(&dir.join("image_2"), "png")?;
-    let times_path = dir.join("times.txt");
-    let times = if times_path.is_file() {
-        let times = read_times(&times_path, check)?;
-        let files = frame_count(&[&scans, &images]);
-        if files > times.secs.len() {
-            return Err(KittiError::TimeCount {
-                path: times_path,
-                found: times.secs.len(),
-                expected: files,
-            });
+    let found = FoundFiles::read(
+        &[(dir.join("velodyne"), "bin"), (dir.join("image_2"), "png")],
+        6,
+    )?;
+    let frame_files = |number: u64| {
+        let id = format!("{number:06}");
+        FrameFiles {
+            image: dir.join("image_2").join(format!("{id}.png")),
+            scan: dir.join("velodyne").join(format!("{id}.bin")),
+            id,
         }
-        times
-    } else {
-        Timestamps::assumed(frame_count(&[&scans, &images]))
     };
-    let n = times.secs.len();
-    let frames: Vec<FrameFiles> = (0..n)
-        .map(|i| FrameFiles {
-            id: format!("{i:06}"),
-            image: dir.join("image_2").join(format!("{i:06}.png")),
-            scan: dir.join("velodyne").join(format!("{i:06}.bin")),
-        })
-        .collect();
+    let times_path = dir.join("times.txt");
+    let times = times_path
+        .is_file()
+        .then(|| read_times(&times_path, check))
+        .transpose()?;
+    let (numbers, numbering) = frame_numbers(
+        found,
+        times.as_ref().map(|t| (times_path.as_path(), t.secs.len())),
+        check,
+        |n| {
+            let f = frame_files(n);
+            [f.scan, f.image]
+        },
+    )?;
+    let times = times.unwrap_or_else(|| Timestamps::assumed(numbers.len()));
+    let frames: Vec<FrameFiles> = numbers.iter().map(|&i| frame_files(i)).collect();
     let calib_path = dir.join("calib.txt");
     let calibrations = if calib_path.is_file() {
         Calibrations::Shared(Arc::new(calib::read_odometry_calib(&calib_path)?))
@@ -389,17 +565,7 @@ pub fn open_odometry_sequence_with(dir: &Path, check: TimeCheck) -> Result<Seque
         .and_then(Path::parent)
         .map(|root| root.join("poses").join(format!("{name}.txt")));
     let cam0_poses = match poses_path.filter(|p| p.is_file()) {
-        Some(path) => {
-            let poses = read_poses(&path)?;
-            if poses.len() != n {
-                return Err(KittiError::PoseCount {
-                    path,
-                    found: poses.len(),
-                    expected: n,
-                });
-            }
-            Some(poses)
-        }
+        Some(path) => Some(poses_of_frames(&path, read_poses(&path)?, &numbers)?),
         None => None,
     };
     Ok(Sequence {
@@ -411,7 +577,38 @@ pub fn open_odometry_sequence_with(dir: &Path, check: TimeCheck) -> Result<Seque
         calibrations,
         times,
         cam0_poses,
+        numbering,
     })
+}
+
+/// The poses of the frames numbered `numbers` from a poses file with a
+/// pose a frame number: as many poses as frames when the frames are 0..N,
+/// else (frames with gaps, no timestamps) one for every number up to the last.
+fn poses_of_frames(path: &Path, poses: Vec<Pose>, numbers: &[u64]) -> Result<Vec<Pose>> {
+    let contiguous = numbers
+        .last()
+        .is_none_or(|&l| l.checked_add(1) == Some(numbers.len() as u64));
+    if contiguous {
+        if poses.len() != numbers.len() {
+            return Err(KittiError::PoseCount {
+                path: path.to_path_buf(),
+                found: poses.len(),
+                expected: numbers.len(),
+            });
+        }
+        return Ok(poses);
+    }
+    let last = numbers.last().copied().unwrap_or(0);
+    if poses.len() as u64 != last.saturating_add(1) {
+        return Err(KittiError::layout(
+            path,
+            format!(
+                "{} poses, but the frames (with gaps) are numbered up to {last}: a pose a frame number is needed",
+                poses.len()
+            ),
+        ));
+    }
+    Ok(numbers.iter().map(|&i| poses[i as usize]).collect())
 }
 
 fn is_raw_drive(path: &Path) -> bool {
@@ -435,44 +632,50 @@ pub fn open_raw_drive_with(dir: &Path, check: TimeCheck) -> Result<Sequence> {
         KittiError::layout(dir, "a raw drive folder needs its date folder above it")
     })?;
     let calib = calib::read_raw_calib(date_dir)?;
-    let scans = numbered_files(&dir.join("velodyne_points/data"), "bin")?;
-    let images = numbered_files(&dir.join("image_02/data"), "png")?;
-    let n = frame_count(&[&scans, &images]);
+    let found = FoundFiles::read(
+        &[
+            (dir.join("velodyne_points/data"), "bin"),
+            (dir.join("image_02/data"), "png"),
+        ],
+        10,
+    )?;
+    let frame_files = |number: u64| {
+        let id = format!("{number:010}");
+        FrameFiles {
+            image: dir.join("image_02/data").join(format!("{id}.png")),
+            scan: dir.join("velodyne_points/data").join(format!("{id}.bin")),
+            id,
+        }
+    };
 
     let stamp_files = ["velodyne_points/timestamps.txt", "image_02/timestamps.txt"];
-    let times = match stamp_files
+    let stamps_path = stamp_files
         .iter()
         .map(|f| dir.join(f))
-        .find(|p| p.is_file())
-    {
-        Some(path) => {
-            let times = read_raw_timestamps(&path, check)?;
-            if times.secs.len() < n {
-                return Err(KittiError::TimeCount {
-                    path,
-                    found: times.secs.len(),
-                    expected: n,
-                });
-            }
-            times
-        }
-        None => Timestamps::assumed(n),
-    };
-    let n = times.secs.len();
-    let frames: Vec<FrameFiles> = (0..n)
-        .map(|i| FrameFiles {
-            id: format!("{i:010}"),
-            image: dir.join("image_02/data").join(format!("{i:010}.png")),
-            scan: dir
-                .join("velodyne_points/data")
-                .join(format!("{i:010}.bin")),
-        })
-        .collect();
+        .find(|p| p.is_file());
+    let times = stamps_path
+        .as_ref()
+        .map(|path| read_raw_timestamps(path, check))
+        .transpose()?;
+    let (numbers, numbering) = frame_numbers(
+        found,
+        stamps_path
+            .as_deref()
+            .zip(times.as_ref().map(|t| t.secs.len())),
+        check,
+        |n| {
+            let f = frame_files(n);
+            [f.scan, f.image]
+        },
+    )?;
+    let times = times.unwrap_or_else(|| Timestamps::assumed(numbers.len()));
+    let frames: Vec<FrameFiles> = numbers.iter().map(|&i| frame_files(i)).collect();
 
     let oxts_dir = dir.join("oxts/data");
     let cam0_poses = if oxts_dir.is_dir() {
-        let records = (0..n)
-            .map(|i| read_oxts(&oxts_dir.join(format!("{i:010}.txt"))))
+        let records = frames
+            .iter()
+            .map(|f| read_oxts(&oxts_dir.join(format!("{}.txt", f.id))))
             .collect::<Result<Vec<_>>>()?;
         let velo_from_imu = calib::read_raw_velo_from_imu(date_dir)?;
         let tr = calib.cam0_from_velo();
@@ -499,6 +702,7 @@ pub fn open_raw_drive_with(dir: &Path, check: TimeCheck) -> Result<Sequence> {
         calibrations: Calibrations::Shared(Arc::new(calib)),
         times,
         cam0_poses,
+        numbering,
     })
 }
 
@@ -512,17 +716,26 @@ fn is_object_split(path: &Path) -> bool {
 /// Opens an object benchmark split (`training/` or `testing/`): the frames
 /// are the calibration files found, each an independent snapshot.
 pub fn open_object_split(dir: &Path) -> Result<Sequence> {
-    let ids = numbered_files(&dir.join("calib"), "txt")?;
-    let mut frames = Vec::with_capacity(ids.len());
-    let mut calibs = Vec::with_capacity(ids.len());
-    for (_, id) in &ids {
+    let found = FoundFiles::read(&[(dir.join("calib"), "txt")], 6)?;
+    let numbering = Numbering {
+        span: found
+            .numbers
+            .first()
+            .zip(found.numbers.last())
+            .map(|(&a, &b)| (a, b)),
+        odd_names: found.odd_names,
+        ..Numbering::default()
+    };
+    let mut frames = Vec::with_capacity(found.numbers.len());
+    let mut calibs = Vec::with_capacity(found.numbers.len());
+    for id in found.numbers.iter().map(|n| format!("{n:06}")) {
         calibs.push(Arc::new(calib::read_object_calib(
             &dir.join("calib").join(format!("{id}.txt")),
         )?));
         frames.push(FrameFiles {
-            id: id.clone(),
             image: dir.join("image_2").join(format!("{id}.png")),
             scan: dir.join("velodyne").join(format!("{id}.bin")),
+            id,
         });
     }
     Ok(Sequence {
@@ -538,6 +751,7 @@ pub fn open_object_split(dir: &Path) -> Result<Sequence> {
         calibrations: Calibrations::PerFrame(calibs),
         cam0_poses: None,
         image_size: None,
+        numbering,
     })
 }
 

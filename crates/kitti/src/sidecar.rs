@@ -102,7 +102,62 @@ pub struct FrameRecord {
     pub traffic: Traffic,
     pub dynamic_nearby: usize,
     pub objects: Vec<ObjectBox>,
+    /// What the expert driver did at this frame and why; absent in
+    /// sequences generated before the expert existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub expert: Option<ExpertRecord>,
 }
+
+/// Why the expert driver drives as it does at a frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DriveReason {
+    /// Cruising at the speed limit.
+    Free,
+    /// Slower for a curve ahead.
+    Curve,
+    /// Keeping its distance to a vehicle ahead.
+    Following,
+    /// Stopping or stopped for a red (or amber) light.
+    RedLight,
+    /// Yielding to a pedestrian or cyclist on a crossing.
+    Yielding,
+    /// Slowing for an obstacle in or near its lane.
+    Obstacle,
+    /// Standing still with nothing in the way (the end of the route).
+    Stopped,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LightState {
+    Green,
+    Amber,
+    Red,
+}
+
+/// The expert's state and reason at a frame (privileged: from the world,
+/// not from the sensors).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExpertRecord {
+    pub reason: DriveReason,
+    pub speed_mps: f32,
+    /// The speed the road allows here (limit and curves ahead).
+    pub road_speed_mps: f32,
+    /// The next traffic light ahead within [`EXPERT_LOOKAHEAD_M`]: its state
+    /// and the distance from the ego to its stop line.
+    pub light: Option<(LightState, f32)>,
+    /// The vehicle ahead in the ego lane within [`EXPERT_LOOKAHEAD_M`]: the
+    /// gap from the ego's front to its back, and its speed.
+    pub lead: Option<(f32, f32)>,
+    /// Where the ego must stop now (a red light's stop line, a crossing with
+    /// someone on it): the distance from its front.
+    pub stop_m: Option<f32>,
+}
+
+/// How far ahead the expert's labels look, metres.
+pub const EXPERT_LOOKAHEAD_M: f32 = 80.0;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -211,7 +266,11 @@ pub fn write_frames(path: &Path, frames: &[FrameRecord]) -> Result<()> {
 
 /// Reads `frames.jsonl`; records must come in frame order 0, 1, 2, ...
 pub fn read_frames(path: &Path) -> Result<Vec<FrameRecord>> {
-    let text = read_text(path)?;
+    parse_frames(path, &read_text(path)?)
+}
+
+/// Parses the text of `frames.jsonl`; `path` names it in errors.
+pub fn parse_frames(path: &Path, text: &str) -> Result<Vec<FrameRecord>> {
     let mut frames = Vec::new();
     for (i, line) in text.lines().enumerate() {
         if line.trim().is_empty() {
@@ -248,7 +307,12 @@ pub fn write_sequence_info(path: &Path, info: &SequenceInfo) -> Result<()> {
 }
 
 pub fn read_sequence_info(path: &Path) -> Result<SequenceInfo> {
-    serde_json::from_str(&read_text(path)?).map_err(|e| json_error(path, e.line(), e))
+    parse_sequence_info(path, &read_text(path)?)
+}
+
+/// Parses the text of `sequence.json`; `path` names it in errors.
+pub fn parse_sequence_info(path: &Path, text: &str) -> Result<SequenceInfo> {
+    serde_json::from_str(text).map_err(|e| json_error(path, e.line(), e))
 }
 
 /// Writes a BEV grid as a grey PNG of class indices, atomically.
@@ -267,13 +331,20 @@ pub fn write_bev(path: &Path, grid: &BevGrid) -> Result<()> {
 
 /// Reads a BEV grid written by [`write_bev`], checking its size and classes.
 pub fn read_bev(path: &Path) -> Result<BevGrid> {
-    let bytes = std::fs::read(path).map_err(|e| KittiError::io(path, e))?;
-    let image = image::load_from_memory_with_format(&bytes, ImageFormat::Png)
-        .map_err(|e| KittiError::Image {
-            path: path.to_path_buf(),
-            reason: e.to_string(),
-        })?
-        .into_luma8();
+    parse_bev(path, &crate::image::read_png_bytes(path)?)
+}
+
+/// Decodes the PNG bytes of a BEV grid, checking its size (from the header,
+/// before anything is decoded) and its classes; `path` names it in errors.
+pub fn parse_bev(path: &Path, bytes: &[u8]) -> Result<BevGrid> {
+    let size = crate::image::png_size(path, bytes)?;
+    if (size.width, size.height) != (BEV_COLS as u32, BEV_ROWS as u32) {
+        return Err(KittiError::layout(
+            path,
+            format!("BEV grid is {size}, expected {BEV_COLS}x{BEV_ROWS}"),
+        ));
+    }
+    let image = crate::image::decode_png_any(path, bytes)?.into_luma8();
     if image.dimensions() != (BEV_COLS as u32, BEV_ROWS as u32) {
         return Err(KittiError::layout(
             path,
@@ -320,6 +391,14 @@ mod tests {
                 yaw_rad: 0.1,
                 velocity_mps: [5.0, 0.2, 0.0],
             }],
+            expert: (index % 2 == 1).then_some(ExpertRecord {
+                reason: DriveReason::RedLight,
+                speed_mps: 2.5,
+                road_speed_mps: 11.0,
+                light: Some((LightState::Amber, 12.5)),
+                lead: None,
+                stop_m: Some(12.5),
+            }),
         }
     }
 

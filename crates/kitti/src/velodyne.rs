@@ -14,6 +14,11 @@ use crate::error::{KittiError, Result};
 
 pub const BYTES_PER_POINT: usize = std::mem::size_of::<VeloPoint>();
 
+/// The largest scan read: an HDL-64E sweep is about 120k points (2 MB), so
+/// 64 MB is 30 times that; anything larger (a huge sparse file) is refused
+/// before a buffer is allocated for it.
+pub const MAX_SCAN_BYTES: u64 = 64 << 20;
+
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct VeloPoint {
@@ -94,8 +99,16 @@ impl Scan {
     }
 }
 
-fn check_size(path: &Path, len: u64) -> Result<()> {
-    if len % BYTES_PER_POINT as u64 == 0 {
+/// Checks a scan file's length: at most [`MAX_SCAN_BYTES`], whole points.
+pub fn check_size(path: &Path, len: u64) -> Result<()> {
+    if len > MAX_SCAN_BYTES {
+        Err(KittiError::TooLarge {
+            path: path.to_path_buf(),
+            len,
+            limit: MAX_SCAN_BYTES,
+            what: "Velodyne scan",
+        })
+    } else if len % BYTES_PER_POINT as u64 == 0 {
         Ok(())
     } else {
         Err(KittiError::ScanSize {
@@ -105,7 +118,8 @@ fn check_size(path: &Path, len: u64) -> Result<()> {
     }
 }
 
-/// Reads a scan with a single read straight into the point buffer.
+/// Reads a scan with a single read straight into the point buffer (the
+/// checks and the conversion are [`Scan::from_bytes`]'s, without its copy).
 pub fn read_scan(path: &Path) -> Result<Scan> {
     let io_err = |e| KittiError::io(path, e);
     let mut file = File::open(path).map_err(io_err)?;

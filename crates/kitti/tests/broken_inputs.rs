@@ -210,7 +210,9 @@ fn odometry_calib_poses_and_times_broken() {
     fs::write(&times, "0.0\n0.1\n").unwrap();
     let err = error_text(open_odometry_sequence(&seq));
     assert!(
-        err.ends_with("times.txt: 2 timestamps for 5 frames"),
+        err.contains("times.txt: 2 timestamps, but 6 files are numbered past them: ")
+            && err.contains("velodyne/000002.bin, ")
+            && err.ends_with(" and 3 more"),
         "{err}"
     );
 }

@@ -107,7 +107,8 @@ pub struct RunSummary {
     pub skipped: usize,
     pub dropped: usize,
     pub faults: usize,
-    /// Frames whose timestamp was not after the previous one's.
+    /// Frames whose timestamp was not after the previous one's, or (real-time
+    /// mode) too far past it to wait for.
     pub time_faults: usize,
     /// Frames that ran with less than the full history (the start of the
     /// sequence, or all of a sequence shorter than one window).
@@ -135,9 +136,14 @@ struct ReadFrame {
     faults: Vec<String>,
     started: Instant,
     read_ms: f64,
+    /// Real-time mode: the frame's due time could not be waited for.
+    pacing_fault: bool,
     /// Frames dropped (real-time mode) since the previous message.
-    dropped_before: Vec<(usize, f64)>,
+    dropped_before: Vec<DroppedFrame>,
 }
+
+/// A frame dropped in real-time mode, with its pacing fault if it had one.
+type DroppedFrame = (usize, f64, Option<String>);
 
 enum Prepared<I> {
     Frame {
@@ -146,7 +152,7 @@ enum Prepared<I> {
         preprocess_ms: f64,
     },
     End {
-        dropped_before: Vec<(usize, f64)>,
+        dropped_before: Vec<DroppedFrame>,
     },
 }
 
@@ -208,10 +214,26 @@ pub fn read_frame(sequence: &Sequence, index: usize) -> (FrameData, Vec<String>)
     (frame, faults)
 }
 
+/// The longest step forward of the clock that real-time pacing waits for:
+/// KITTI's frames come 0.1 s apart, so a timestamp a minute past the
+/// previous frame's is a broken clock, and waiting for it would stall the
+/// stream (a stamp of 1e18 s would wait for 30 billion years).
+pub const MAX_PACED_STEP_SECS: f64 = 60.0;
+
+/// The instant `secs` after `start`, if the clock can represent it (a
+/// finite but huge stamp, 1e19 s, cannot).
+fn due_at(start: Instant, secs: f64) -> Option<Instant> {
+    Duration::try_from_secs_f64(secs)
+        .ok()
+        .and_then(|d| start.checked_add(d))
+}
+
 /// Reads and preprocesses every frame in order and hands it on; in real-time
 /// mode frames wait for their timestamps and one that finds the queue full
 /// is dropped (after its preprocessing, which keeps the motion prior's
-/// previous scan current).
+/// previous scan current). A timestamp the clock cannot reach (or more than
+/// [`MAX_PACED_STEP_SECS`] ahead) is a fault of its frame, read at once,
+/// and does not move the clock.
 fn sensors<P: Preprocess>(
     sequence: &Sequence,
     prep: &mut P,
@@ -224,16 +246,31 @@ fn sensors<P: Preprocess>(
     let mut dropped = Vec::new();
     for index in 0..sequence.len() {
         let stamp = sequence.times.secs[index];
+        let mut pacing_fault = None;
         if options.realtime {
             // Out-of-order stamps never move the clock back.
-            due_secs = due_secs.max(stamp - first_stamp);
-            let due = start + Duration::from_secs_f64(due_secs.max(0.0));
-            if let Some(wait) = due.checked_duration_since(Instant::now()) {
+            let wanted = stamp - first_stamp;
+            if wanted > due_secs {
+                let step = wanted - due_secs;
+                match due_at(start, wanted).filter(|_| step <= MAX_PACED_STEP_SECS) {
+                    Some(_) => due_secs = wanted,
+                    None => {
+                        pacing_fault = Some(format!(
+                            "frame {index}: timestamp {stamp:e} s is {step:e} s past the previous frame's; \
+                             real-time pacing cannot wait for it (at most {MAX_PACED_STEP_SECS} s), read at once"
+                        ))
+                    }
+                }
+            }
+            if let Some(wait) =
+                due_at(start, due_secs).and_then(|due| due.checked_duration_since(Instant::now()))
+            {
                 std::thread::sleep(wait);
             }
         }
         let started = Instant::now();
         let (frame, mut faults) = read_frame(sequence, index);
+        faults.extend(pacing_fault.clone());
         let read_ms = ms(started);
         let prepared_at = Instant::now();
         let present = [
@@ -255,6 +292,7 @@ fn sensors<P: Preprocess>(
                 faults,
                 started,
                 read_ms,
+                pacing_fault: pacing_fault.is_some(),
                 dropped_before: std::mem::take(&mut dropped),
             },
             input,
@@ -265,7 +303,7 @@ fn sensors<P: Preprocess>(
                 Ok(()) => {}
                 Err(TrySendError::Full(Prepared::Frame { read, .. })) => {
                     dropped = read.dropped_before;
-                    dropped.push((index, stamp));
+                    dropped.push((index, stamp, pacing_fault));
                 }
                 Err(_) => return,
             }
@@ -361,18 +399,21 @@ impl Driver {
 
     fn dropped(
         &mut self,
-        frames: &[(usize, f64)],
+        frames: &[DroppedFrame],
         sink: &mut dyn FnMut(&FrameOutput) -> std::io::Result<()>,
     ) -> std::io::Result<()> {
-        for &(index, stamp_secs) in frames {
+        for (index, stamp_secs, pacing_fault) in frames {
             self.advance(&self.last_motion.clone());
             self.summary.dropped += 1;
             self.summary.frames += 1;
+            let faults: Vec<String> = pacing_fault.iter().cloned().collect();
+            self.summary.faults += faults.len();
+            self.summary.time_faults += faults.len();
             sink(&FrameOutput {
-                index,
-                stamp_secs,
+                index: *index,
+                stamp_secs: *stamp_secs,
                 status: FrameStatus::Dropped,
-                faults: Vec::new(),
+                faults,
                 decision: None,
                 pose: rows(&self.pose),
                 latency: StageLatency::default(),
@@ -440,6 +481,7 @@ impl Driver {
         let s = &mut self.summary;
         s.frames += 1;
         s.faults += read.faults.len();
+        s.time_faults += usize::from(read.pacing_fault);
         s.partial_history_frames += usize::from(index + 1 < self.history);
         match status {
             FrameStatus::Ok => s.ok += 1,

@@ -233,3 +233,60 @@ fn realtime_pacing_drops_frames_it_cannot_keep_up_with() {
         summary.wall_secs
     );
 }
+
+/// Issue 17: `times.txt` with a finite but huge stamp (1e19 s) made
+/// `run --realtime` panic ("a scoped thread panicked"): the sensor thread's
+/// `start + Duration::from_secs_f64(due)` overflowed the clock (and at
+/// 1e300 s `from_secs_f64` itself panics). A due time the clock cannot
+/// reach, or more than `MAX_PACED_STEP_SECS` past the previous frame's, is
+/// a fault of that frame, which is read at once; pacing goes on.
+#[test]
+fn realtime_pacing_reports_timestamps_it_cannot_wait_for() {
+    let dir = tempfile::tempdir().unwrap();
+    let kitti = fusenav_kitti::fixtures::kitti_fixtures().unwrap_or_else(|m| panic!("{m}"));
+    let raw = kitti.join("raw/2011_09_26/2011_09_26_drive_unknown_sync");
+    fusenav_kitti::convert::convert_raw_drive(&raw, dir.path(), "00", false, &mut |_, _| {})
+        .unwrap();
+    let seq = dir.path().join("sequences/00");
+    let stamp = |i: usize| match i {
+        5 => "1e19".to_string(),
+        10 => "1e300".to_string(),
+        15 => "1e6".to_string(),
+        i => format!("{:.6e}", i as f64 * 0.1),
+    };
+    let times: Vec<String> = (0..20).map(stamp).collect();
+    fs::write(seq.join("times.txt"), times.join("\n")).unwrap();
+    let sequence = open_odometry_sequence_with(&seq, TimeCheck::Lenient).unwrap();
+    let options = RunOptions {
+        realtime: true,
+        ..RunOptions::default()
+    };
+    let mut lines = Vec::new();
+    let summary = run(
+        &sequence,
+        &mut CountPoints,
+        &mut Forward { steps: 0 },
+        &options,
+        &mut |out| {
+            lines.push((out.index, out.faults.join("; ")));
+            Ok(())
+        },
+    )
+    .unwrap();
+    assert_eq!(summary.frames, 20);
+    for (index, text) in [(5, "1e19"), (10, "1e300"), (15, "1e6")] {
+        let (_, faults) = lines.iter().find(|(i, _)| *i == index).unwrap();
+        assert!(
+            faults.contains(&format!("frame {index}: timestamp {text} s is "))
+                && faults.contains("real-time pacing cannot wait for it"),
+            "frame {index}: {faults}"
+        );
+    }
+    // Frames 6, 11 and 16 come "before" the huge stamps: out of order.
+    assert_eq!(summary.time_faults, 6, "{summary:?}");
+    assert!(
+        (1.8..10.0).contains(&summary.wall_secs),
+        "the other frames are paced at 10 Hz: {} s",
+        summary.wall_secs
+    );
+}

@@ -6,6 +6,7 @@
 use fusenav_kitti::sidecar::{ObjectClass, Traffic};
 use rand::{Rng, RngCore};
 
+use crate::expert::ExpertWorld;
 use crate::geometry::{Shape, V3};
 use crate::materials::{Material, Rgb};
 use crate::objects::{AgentState, Primitive};
@@ -270,11 +271,14 @@ fn pick<T: Copy>(rng: &mut dyn RngCore, items: &[T]) -> T {
 }
 
 /// Seeds the agents of a sequence; `traffic_at(t)` gives the scenario's
-/// traffic density at time `t`.
+/// traffic density at time `t`. With `expert_traffic` the cars ahead in the
+/// ego lane and the pedestrians crossing it come from the expert's world
+/// ([`expert_agents`]); without, they are placed around the ego's own drive.
 pub fn spawn_agents(
     rng: &mut dyn RngCore,
     ego: &EgoTimeline,
     traffic_at: &dyn Fn(f32) -> Traffic,
+    expert_traffic: bool,
 ) -> Vec<Agent> {
     let mut agents = Vec::new();
     let mut next_id = FIRST_AGENT_ID;
@@ -298,6 +302,9 @@ pub fn spawn_agents(
         (ObjectClass::Pedestrian, 5.0, 2.5),
     ];
     for (kind, &(class, normal_gap, dense_gap)) in kinds.iter().enumerate() {
+        if expert_traffic && (kind == 1 || kind == 3) {
+            continue;
+        }
         let mut t = -rng.random_range(0.0..normal_gap);
         while t < end + 5.0 {
             let gap = if traffic_at(t.max(0.0)) == Traffic::Dense {
@@ -382,4 +389,56 @@ fn lead_car(rng: &mut dyn RngCore, ego: &EgoTimeline, start: f32, end: f32) -> M
         })
         .collect();
     Motion::Along { d: 0.0, samples }
+}
+
+/// The expert world's vehicles (driven along their tracks in the ego lane)
+/// and pedestrians (walking across at the crossings), ids from `first_id`.
+pub fn expert_agents(
+    rng: &mut dyn RngCore,
+    world: &ExpertWorld,
+    vehicle_tracks: &[Vec<(f32, f32)>],
+    first_id: u32,
+) -> Vec<Agent> {
+    let vehicles = vehicle_tracks
+        .iter()
+        .filter(|track| track.len() >= 2)
+        .map(|track| {
+            (
+                ObjectClass::Car,
+                CAR_SIZE,
+                Motion::Along {
+                    d: 0.0,
+                    samples: track.clone(),
+                },
+            )
+        })
+        .collect::<Vec<_>>();
+    let walkers = world.walkers.iter().map(|w| {
+        (
+            ObjectClass::Pedestrian,
+            PEDESTRIAN_SIZE,
+            Motion::Crossing {
+                s: world.crossings[w.crossing].s,
+                d0: w.d0,
+                d1: w.d1,
+                t0: w.t0,
+                speed: w.speed,
+            },
+        )
+    });
+    vehicles
+        .into_iter()
+        .chain(walkers)
+        .enumerate()
+        .map(|(k, (class, size, motion))| Agent {
+            id: first_id + k as u32,
+            class,
+            size,
+            colour: match class {
+                ObjectClass::Car => pick(rng, &CAR_COLOURS),
+                _ => pick(rng, &CLOTH_COLOURS),
+            },
+            motion,
+        })
+        .collect()
 }

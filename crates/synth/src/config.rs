@@ -19,6 +19,8 @@ pub struct SynthConfig {
     /// the `kitti` sequences drive. Relative paths are relative to the working
     /// directory; a caller may set it (the command line, the fixtures).
     pub kitti_odometry: Option<PathBuf>,
+    /// Who times the ego along its route.
+    pub driver: Driver,
     pub camera: CameraConfig,
     pub lidar: LidarConfig,
     #[serde(rename = "sequence")]
@@ -66,6 +68,18 @@ impl Default for LidarConfig {
             range_noise_m: 0.02,
         }
     }
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Driver {
+    /// The expert driver (`expert`): the route's geometry, its speed from
+    /// what is on the road (limits, curves, vehicles, lights, crossings).
+    #[default]
+    Expert,
+    /// The source's own timing: the human's for KITTI slices (whose stops
+    /// have no cause in the generated world), the simple procedural driver's.
+    Replay,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -276,6 +290,7 @@ impl Default for SynthConfig {
         Self {
             seed: 2012,
             kitti_odometry: None,
+            driver: Driver::default(),
             camera: CameraConfig::default(),
             lidar: LidarConfig::default(),
             sequences: plan

@@ -38,6 +38,8 @@ const SIGN_COLOURS: [Rgb; 4] = [
 /// The static scenery of a world.
 pub struct Layout {
     pub roads: RoadNetwork,
+    /// Arc lengths along the ego road of the junctions where it turns.
+    pub junctions: Vec<f32>,
     pub primitives: Vec<Primitive>,
     pub lamps: Vec<V3>,
     pub parked: Vec<ParkedCar>,
@@ -476,6 +478,7 @@ pub fn lay_out(road_line: &[V3], rng: &mut dyn RngCore) -> Layout {
     let primitives = builder.primitives;
     Layout {
         roads: network,
+        junctions: junction_s,
         primitives,
         lamps,
         parked,

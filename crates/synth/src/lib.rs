@@ -21,6 +21,7 @@ pub mod calib;
 pub mod camera;
 pub mod config;
 pub mod error;
+pub mod expert;
 pub mod generate;
 pub mod geometry;
 pub mod layout;
@@ -32,12 +33,14 @@ pub mod objects;
 pub mod road;
 pub mod scene;
 pub mod sequence;
+pub mod traffic;
 pub mod trajectory;
 pub mod weather;
 pub mod writer;
 
 pub use config::{
-    CameraConfig, LidarConfig, ScenarioChange, SequenceConfig, SynthConfig, TrajectorySource,
+    CameraConfig, Driver, LidarConfig, ScenarioChange, SequenceConfig, SynthConfig,
+    TrajectorySource,
 };
 pub use error::{Result, SynthError};
 pub use generate::{generate, Progress, Summary};

@@ -1,6 +1,8 @@
 //! What surfaces look like to both sensors: colour and texture (linear RGB
 //! albedo), light they emit at night, glossiness, and LiDAR reflectivity.
 
+use fusenav_kitti::sidecar::LightState;
+
 use crate::geometry::{Shape, ShapeHit, V3};
 use crate::noise::{texture_2d, unit, value_2d};
 use crate::road::{RoadSample, Zone, PROFILE};
@@ -16,19 +18,42 @@ const LINE_HALF_WIDTH_M: f32 = 0.07;
 
 pub type Rgb = [f32; 3];
 
+/// A lit signal lamp's radiance: bright enough to read in daylight.
+const SIGNAL_GLOW: f32 = 3.0;
+
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Material {
-    Facade { colour: Rgb, seed: u32 },
-    CarBody { colour: Rgb },
-    CarCabin { colour: Rgb },
+    Facade {
+        colour: Rgb,
+        seed: u32,
+    },
+    CarBody {
+        colour: Rgb,
+    },
+    CarCabin {
+        colour: Rgb,
+    },
     Bark,
-    Leaves { tint: f32 },
+    Leaves {
+        tint: f32,
+    },
     Metal,
     LampHead,
-    SignFace { colour: Rgb },
+    SignFace {
+        colour: Rgb,
+    },
     Curb,
-    Cloth { colour: Rgb },
+    Cloth {
+        colour: Rgb,
+    },
     Skin,
+    /// A traffic signal's head: dark, matt.
+    SignalHousing,
+    /// One lamp of a signal head; the lit one glows by day and night alike.
+    SignalLamp {
+        colour: LightState,
+        lit: bool,
+    },
 }
 
 /// A surface point as the sensors see it.
@@ -186,6 +211,21 @@ impl Material {
             Material::Curb => plain(mix([0.3, 0.3, 0.29], [0.7; 3], conditions.snow), 0.3),
             Material::Cloth { colour } => plain(colour, 0.3),
             Material::Skin => plain([0.45, 0.3, 0.22], 0.35),
+            Material::SignalHousing => plain([0.03, 0.03, 0.035], 0.25),
+            Material::SignalLamp { colour, lit } => {
+                let tint = match colour {
+                    LightState::Red => [1.0, 0.06, 0.03],
+                    LightState::Amber => [1.0, 0.55, 0.05],
+                    LightState::Green => [0.05, 1.0, 0.45],
+                };
+                let glow = if lit { SIGNAL_GLOW } else { 0.0 };
+                Surface {
+                    albedo: scale(tint, 0.08),
+                    emission: scale(tint, glow),
+                    gloss: 0.3,
+                    reflectivity: 0.3,
+                }
+            }
         }
     }
 }
@@ -242,7 +282,7 @@ pub fn ground_surface(
             let on_centre = (s.d - PROFILE.centre_line).abs() < LINE_HALF_WIDTH_M && dash;
             let on_edge = (s.d - PROFILE.parking_line).abs() < LINE_HALF_WIDTH_M
                 || (s.d - (PROFILE.left_edge - 0.3)).abs() < LINE_HALF_WIDTH_M;
-            if on_centre || on_edge {
+            if on_centre || on_edge || s.painted {
                 plain([0.55, 0.55, 0.52], 0.75)
             } else {
                 let wear = 0.8 + 0.25 * grain + 0.15 * fine;

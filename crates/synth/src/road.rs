@@ -161,6 +161,8 @@ pub struct RoadSample {
     /// Arc length along that road.
     pub s: f32,
     pub height: f32,
+    /// Under a stop line or a zebra stripe.
+    pub painted: bool,
 }
 
 #[derive(Clone, Debug)]
@@ -202,9 +204,41 @@ struct Segment {
     road: u32,
 }
 
+/// Paint on the ego road.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Paint {
+    /// Across the ego lane at arc length `s`.
+    StopLine { s: f32 },
+    /// Stripes across the whole carriageway, centred at arc length `s`.
+    Zebra { s: f32 },
+}
+
+pub const STOP_LINE_HALF_WIDTH_M: f32 = 0.2;
+const ZEBRA_STRIPE_M: f32 = 0.5;
+
+impl Paint {
+    /// Whether ground at arc length `s`, lateral offset `d` of the ego road
+    /// is painted.
+    pub fn covers(&self, s: f32, d: f32) -> bool {
+        match *self {
+            Paint::StopLine { s: at } => {
+                (s - at).abs() < STOP_LINE_HALF_WIDTH_M
+                    && (PROFILE.parking_line..=PROFILE.centre_line).contains(&d)
+            }
+            Paint::Zebra { s: at } => {
+                (s - at).abs() < crate::expert::CROSSING_HALF_M
+                    && (PROFILE.right_edge..=PROFILE.left_edge).contains(&d)
+                    && (d / ZEBRA_STRIPE_M).floor().rem_euclid(2.0) < 1.0
+            }
+        }
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct RoadNetwork {
     pub roads: Vec<Road>,
+    /// Stop lines and zebras on the ego road (road 0).
+    pub paint: Vec<Paint>,
     segments: Vec<Segment>,
     grid: Grid,
     /// Segments near each grid cell, as ranges into `cell_segments`.
@@ -281,6 +315,7 @@ impl RoadNetwork {
         };
         let mut network = Self {
             roads,
+            paint: Vec::new(),
             segments,
             grid,
             cell_start,
@@ -353,12 +388,14 @@ impl RoadNetwork {
         }
         best.map(|(zone, dist2, seg, f, left)| {
             let dist = dist2.sqrt();
+            let (d, s) = (if left { dist } else { -dist }, seg.s0 + f * seg.length);
             RoadSample {
                 zone,
                 road: seg.road as usize,
-                d: if left { dist } else { -dist },
-                s: seg.s0 + f * seg.length,
+                d,
+                s,
                 height: seg.a.z + seg.dz * f,
+                painted: seg.road == 0 && self.paint.iter().any(|p| p.covers(s, d)),
             }
         })
     }

@@ -8,6 +8,7 @@ use crate::geometry::{Ray, ShapeHit, V3};
 use crate::materials::{ground_surface, Conditions, Surface};
 use crate::objects::{AgentState, Primitive};
 use crate::road::{RoadNetwork, RoadSample};
+use crate::traffic::Signal;
 
 /// Object id of the ground and the sky in id buffers.
 pub const NO_OBJECT: u32 = 0;
@@ -29,6 +30,9 @@ pub struct World {
     pub lamps: Vec<V3>,
     pub parked: Vec<ParkedCar>,
     pub agents: Vec<Agent>,
+    /// Traffic signals; their poles and housings are among the statics,
+    /// their lamps change with time.
+    pub signals: Vec<Signal>,
 }
 
 pub enum HitKind<'a> {
@@ -82,6 +86,9 @@ impl<'w> FrameScene<'w> {
                 shapes.extend(agent.primitives(&state));
                 agents.push(state);
             }
+        }
+        for signal in &world.signals {
+            shapes.extend(signal.lamps(time_s));
         }
         Self {
             world,

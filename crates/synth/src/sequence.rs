@@ -2,24 +2,31 @@
 //! it with its agents, the sensor rig, and everything a frame needs.
 
 use fusenav_core::Pose;
-use fusenav_kitti::sidecar::{BevGrid, FrameRecord};
+use fusenav_kitti::sidecar::{BevGrid, ExpertRecord, FrameRecord};
 use fusenav_kitti::{Calibration, Scan};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::agents::{spawn_agents, EgoTimeline};
+use crate::agents::{expert_agents, spawn_agents, EgoTimeline, FIRST_AGENT_ID};
 use crate::bev::{bev_grid, object_boxes};
 use crate::bvh::Bvh;
 use crate::calib::{kitti_calibration, scaled_size};
 use crate::camera::{render, world_from_ego, CameraModel, Render};
-use crate::config::{SequenceConfig, SynthConfig, TrajectorySource};
+use crate::config::{Driver, SequenceConfig, SynthConfig, TrajectorySource};
 use crate::error::{Result, SynthError};
+use crate::expert::{self, DriverStyle, FRAME_DT_S};
 use crate::layout::lay_out;
 use crate::lidar::scan;
 use crate::light::{EgoAxes, Environment};
 use crate::noise::hash;
 use crate::scene::{FrameScene, World};
-use crate::trajectory::Trajectory;
+use crate::traffic;
+use crate::trajectory::{Trajectory, EXPERT_ROAD_AHEAD_FRAMES, ROAD_MARGIN_FRAMES};
+
+/// Ids of the signals (below the agents', above the static scenery's) and
+/// of the expert world's agents (above the other agents').
+const FIRST_SIGNAL_ID: u32 = FIRST_AGENT_ID - 100_000;
+const FIRST_EXPERT_AGENT_ID: u32 = FIRST_AGENT_ID + 500_000;
 
 /// Streams of randomness drawn from a frame's seed.
 const CAMERA_STREAM: u64 = 1;
@@ -40,6 +47,8 @@ pub struct SequenceRenderer<'c> {
     pub camera: CameraModel,
     pub trajectory: Trajectory,
     pub world: World,
+    /// The expert's labels of each frame, when it drove.
+    pub expert: Option<Vec<ExpertRecord>>,
     seed: u64,
     sun_azimuth: f32,
 }
@@ -60,7 +69,7 @@ impl<'c> SequenceRenderer<'c> {
             SynthError::sequence(&sequence.id, "the calibration's projection is singular")
         })?;
         let seed = sequence_seed(config.seed, &sequence.id);
-        let trajectory = match sequence.source {
+        let mut trajectory = match sequence.source {
             TrajectorySource::Kitti => {
                 let root = config.kitti_odometry.as_deref().ok_or_else(|| {
                     SynthError::sequence(
@@ -68,11 +77,15 @@ impl<'c> SequenceRenderer<'c> {
                         "drives a KITTI trajectory, but no kitti_odometry folder is set",
                     )
                 })?;
+                let ahead = match config.driver {
+                    Driver::Expert => EXPERT_ROAD_AHEAD_FRAMES,
+                    Driver::Replay => ROAD_MARGIN_FRAMES,
+                };
                 Trajectory::kitti(
                     root,
                     sequence.kitti_sequence(),
-                    sequence.start_frame,
-                    sequence.frames,
+                    (sequence.start_frame, sequence.frames),
+                    ahead,
                     &calibration.cam0_from_velo(),
                 )?
             }
@@ -80,24 +93,62 @@ impl<'c> SequenceRenderer<'c> {
         };
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let sun_azimuth = rng.random_range(0.0..std::f32::consts::TAU);
-        let layout = lay_out(&trajectory.road_line, &mut rng);
+        let mut layout = lay_out(&trajectory.road_line, &mut rng);
+        let frame_traffic = |frame: usize| sequence.scenario_at(frame).traffic;
+        let mut signals = Vec::new();
+        let mut expert = None;
+        let mut agents = Vec::new();
+        if config.driver == Driver::Expert {
+            let road = &layout.roads.roads[0];
+            let frames = trajectory.len();
+            let duration = frames as f32 * FRAME_DT_S;
+            let traffic_at = |t: f32| frame_traffic((t / FRAME_DT_S) as usize);
+            let plan = traffic::plan(
+                &mut rng,
+                road,
+                &layout.junctions,
+                trajectory.ego_s[0],
+                duration,
+                &traffic_at,
+                FIRST_SIGNAL_ID,
+            );
+            let drive = expert::drive(
+                &plan.profile,
+                &plan.world,
+                &DriverStyle::default(),
+                trajectory.ego_s[0],
+                true,
+                frames,
+            );
+            trajectory = trajectory.driven(road, &drive.s);
+            agents = expert_agents(
+                &mut rng,
+                &plan.world,
+                &drive.vehicle_tracks,
+                FIRST_EXPERT_AGENT_ID,
+            );
+            for signal in &plan.signals {
+                layout.primitives.extend(signal.fixture());
+            }
+            layout.roads.paint = plan.paint;
+            signals = plan.signals;
+            expert = Some(drive.records);
+        }
         let times: Vec<f32> = trajectory.times.iter().map(|&t| t as f32).collect();
         let ego = EgoTimeline {
             times: &times,
             s: &trajectory.ego_s,
         };
-        let traffic_at = |t: f32| {
-            sequence
-                .scenario_at(times.partition_point(|&x| x <= t).saturating_sub(1))
-                .traffic
-        };
-        let agents = spawn_agents(&mut rng, &ego, &traffic_at);
+        let traffic_at =
+            |t: f32| frame_traffic(times.partition_point(|&x| x <= t).saturating_sub(1));
+        agents.extend(spawn_agents(&mut rng, &ego, &traffic_at, expert.is_some()));
         let world = World {
             roads: layout.roads,
             statics: Bvh::build(layout.primitives),
             lamps: layout.lamps,
             parked: layout.parked,
             agents,
+            signals,
         };
         Ok(Self {
             config,
@@ -106,6 +157,7 @@ impl<'c> SequenceRenderer<'c> {
             camera,
             trajectory,
             world,
+            expert,
             seed,
             sun_azimuth,
         })
@@ -154,6 +206,7 @@ impl<'c> SequenceRenderer<'c> {
             traffic: scenario.traffic,
             dynamic_nearby,
             objects,
+            expert: self.expert.as_ref().map(|records| records[index].clone()),
         }
     }
 

@@ -14,11 +14,16 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::error::{Result, SynthError};
+use crate::expert::FRAME_DT_S;
 use crate::geometry::V3;
+use crate::road::Road;
 
 use fusenav_core::nav::SENSOR_HEIGHT_M;
-/// Frames of the source trajectory before and after a slice that still shape the road.
-const ROAD_MARGIN_FRAMES: usize = 150;
+/// Frames of the source trajectory before and after a slice that still
+/// shape the road.
+pub const ROAD_MARGIN_FRAMES: usize = 150;
+/// Frames after it for the expert, who may drive further than the human.
+pub const EXPERT_ROAD_AHEAD_FRAMES: usize = 450;
 /// Extra road beyond each end of the drive, metres.
 const ROAD_EXTENSION_M: f32 = 80.0;
 const PROCEDURAL_DT_S: f64 = 0.1;
@@ -37,12 +42,14 @@ pub struct Trajectory {
 
 impl Trajectory {
     /// Frames `start..start + frames` of KITTI odometry sequence `sequence`
-    /// under `odometry_root` (`poses/NN.txt`, `sequences/NN/times.txt`).
+    /// under `odometry_root` (`poses/NN.txt`, `sequences/NN/times.txt`); the
+    /// road follows the source from 150 frames before the slice to
+    /// `road_ahead_frames` after it.
     pub fn kitti(
         odometry_root: &Path,
         sequence: &str,
-        start: usize,
-        frames: usize,
+        (start, frames): (usize, usize),
+        road_ahead_frames: usize,
         cam0_from_velo: &Pose,
     ) -> Result<Self> {
         let poses_path = odometry_root.join("poses").join(format!("{sequence}.txt"));
@@ -68,7 +75,7 @@ impl Trajectory {
             .map(|p| velo_pose_from_cam0_pose(p, cam0_from_velo))
             .collect();
         let road_from = start.saturating_sub(ROAD_MARGIN_FRAMES);
-        let road_to = (start + frames + ROAD_MARGIN_FRAMES).min(velo.len());
+        let road_to = (start + frames + road_ahead_frames).min(velo.len());
         let ground: Vec<V3> = velo[road_from..road_to].iter().map(ground_under).collect();
         let t0 = times[start];
         Ok(Self::with_road(
@@ -145,6 +152,43 @@ impl Trajectory {
             times,
             road_line,
             ego_s,
+        }
+    }
+
+    /// The same route driven as `s` says (the ego's arc length along
+    /// `road`, the ego road laid along `road_line`, at each 10 Hz frame):
+    /// on the road's line, level sideways, pitched with its slope.
+    pub fn driven(&self, road: &Road, s: &[f32]) -> Self {
+        let velo_poses = s
+            .iter()
+            .map(|&s| {
+                let (p, heading) = road.sample(s);
+                let (ahead, _) = road.sample(s + 1.0);
+                let (behind, _) = road.sample(s - 1.0);
+                let slope = (ahead.z - behind.z) / (ahead - behind).xy().norm().max(1e-3);
+                let rotation =
+                    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), f64::from(heading))
+                        * UnitQuaternion::from_axis_angle(
+                            &Vector3::y_axis(),
+                            -f64::from(slope.atan()),
+                        );
+                Pose::from_parts(
+                    Translation3::new(
+                        f64::from(p.x),
+                        f64::from(p.y),
+                        f64::from(p.z + SENSOR_HEIGHT_M),
+                    ),
+                    rotation,
+                )
+            })
+            .collect();
+        Self {
+            velo_poses,
+            times: (0..s.len())
+                .map(|i| i as f64 * f64::from(FRAME_DT_S))
+                .collect(),
+            road_line: self.road_line.clone(),
+            ego_s: s.to_vec(),
         }
     }
 

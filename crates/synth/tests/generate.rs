@@ -13,7 +13,7 @@ use fusenav_kitti::sidecar::{
     Traffic, Weather,
 };
 use fusenav_synth::{
-    generate, LidarConfig, ScenarioChange, SequenceConfig, SynthConfig, SynthError,
+    generate, Driver, LidarConfig, ScenarioChange, SequenceConfig, SynthConfig, SynthError,
     TrajectorySource,
 };
 
@@ -95,7 +95,10 @@ fn tree(root: &Path) -> Vec<(PathBuf, Vec<u8>)> {
 #[test]
 fn output_reads_back_as_kitti_with_the_source_poses() {
     let dir = tempfile::tempdir().unwrap();
-    let config = small_config(1);
+    let config = SynthConfig {
+        driver: Driver::Replay,
+        ..small_config(1)
+    };
     let summary = run(&config, dir.path()).unwrap();
     assert_eq!(summary.frames_written, FRAMES + 3);
 
@@ -223,4 +226,70 @@ fn an_interrupted_run_resumes_to_the_same_bytes() {
         run(&other, broken.path()),
         Err(SynthError::OptionsChanged { .. })
     ));
+}
+
+/// The expert drives the real trajectory's route at a speed of its own:
+/// every pose lies on the source's path, frames are 0.1 s apart, and each
+/// frame says why the expert drove as it did.
+#[test]
+fn the_expert_drives_the_source_route_and_labels_every_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = small_config(4);
+    config.sequences[0].frames = 40;
+    config.sequences.truncate(1);
+    run(&config, dir.path()).unwrap();
+    let sequence = open_odometry_sequence(&dir.path().join("sequences/00")).unwrap();
+    // In the world frame (the source's first Velodyne frame): the written
+    // poses are re-based on the expert's first pose, whose heading is the
+    // road's, not the human's.
+    let renderer = fusenav_synth::SequenceRenderer::new(&config, &config.sequences[0]).unwrap();
+    let tr = sequence.calibration(0).unwrap().cam0_from_velo();
+    let real = read_poses(&odometry_fixtures().join("poses/00.txt")).unwrap();
+    let path: Vec<_> = real[START..START + 600]
+        .iter()
+        .map(|p| velo_pose_from_cam0_pose(p, &tr).translation.vector)
+        .collect();
+    let poses = sequence.velo_poses().unwrap();
+    assert_eq!(renderer.trajectory.velo_poses.len(), poses.len());
+    for (i, (world, written)) in renderer
+        .trajectory
+        .velo_poses
+        .iter()
+        .zip(&poses)
+        .enumerate()
+    {
+        let rebased = renderer.trajectory.velo_poses[0].inverse() * world;
+        let error = (rebased.inverse() * written).translation.vector.norm();
+        assert!(
+            error < 1e-3,
+            "frame {i}: the written pose is {error} m from the driven one"
+        );
+        let p = world.translation.vector;
+        let off = path
+            .windows(2)
+            .map(|w| {
+                let (a, ab) = (w[0].xy(), (w[1] - w[0]).xy());
+                let f = ((p.xy() - a).dot(&ab) / ab.norm_squared().max(1e-9)).clamp(0.0, 1.0);
+                (a + ab * f - p.xy()).norm()
+            })
+            .fold(f64::INFINITY, f64::min);
+        assert!(off < 0.2, "frame {i}: {off} m off the source's path");
+    }
+    assert!(sequence
+        .times
+        .secs
+        .windows(2)
+        .all(|w| (w[1] - w[0] - 0.1).abs() < 1e-9));
+    let records = read_frames(&frames_path(&dir.path().join("sequences/00"))).unwrap();
+    assert_eq!(records.len(), 40);
+    for (record, w) in records.iter().zip(poses.windows(2)) {
+        let expert = record.expert.as_ref().expect("an expert label");
+        let speed = (w[1].translation.vector - w[0].translation.vector).norm() / 0.1;
+        assert!(
+            (f64::from(expert.speed_mps) - speed).abs() < 0.5,
+            "frame {}: labelled {} m/s, drove {speed}",
+            record.index,
+            expert.speed_mps
+        );
+    }
 }

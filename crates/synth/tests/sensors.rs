@@ -6,7 +6,7 @@
 use fusenav_kitti::calib::LEFT_COLOUR_CAMERA;
 use fusenav_kitti::sidecar::{BevClass, BevGrid, Light, Traffic, Weather};
 use fusenav_synth::{
-    FrameOutput, LidarConfig, ScenarioChange, SequenceConfig, SequenceRenderer, SynthConfig,
+    Driver, FrameOutput, LidarConfig, ScenarioChange, SequenceConfig, SequenceRenderer, SynthConfig,
 };
 
 /// Sequence 00 from this frame: a street with a junction ahead.
@@ -15,8 +15,12 @@ const FRAME: usize = 20;
 
 fn config(light: Light, weather: Weather, severity: u8) -> SynthConfig {
     let root = fusenav_kitti::fixtures::kitti_fixtures().expect("KITTI fixtures");
+    // The human's timing: the same place at the same frame under every
+    // light and weather (the expert's drive differs with the traffic), and
+    // no signal lamps, the brightest things in a night image.
     let mut config = SynthConfig {
         kitti_odometry: Some(root.join("odometry")),
+        driver: Driver::Replay,
         ..SynthConfig::default()
     };
     config.camera.scale = 0.5;

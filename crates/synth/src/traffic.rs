@@ -1,0 +1,300 @@
+//! The traffic the expert drives in, laid out along the ego road from the
+//! sequence's seed: speed limits per stretch, traffic lights at junctions
+//! and at some mid-block crossings, zebra crossings with pedestrians, and
+//! vehicles that enter the ego lane ahead. Also what the sensors see of it:
+//! signal poles and heads, and the paint of stop lines and zebras.
+
+use fusenav_kitti::sidecar::{LightState, Traffic};
+use rand::{Rng, RngCore};
+
+use crate::expert::{
+    Crossing, DriverStyle, ExpertWorld, LightCycle, SpeedProfile, TrafficLight, Vehicle, Walker,
+    CROSSING_STOP_M,
+};
+use crate::geometry::{Shape, V3};
+use crate::materials::Material;
+use crate::objects::Primitive;
+use crate::road::{Paint, Road, PROFILE};
+
+/// Spacing of the speed profile's samples.
+const PROFILE_STEP_M: f32 = 0.5;
+/// Speed limits of the stretches: 30, 40 and 50 km/h.
+const SPEED_LIMITS_MPS: [f32; 3] = [8.3, 11.1, 13.9];
+/// The stop line of a junction's light, before the junction's centre.
+const JUNCTION_STOP_M: f32 = 12.0;
+/// Mid-block crossings are this far apart, at least and at most.
+const CROSSING_SPACING_M: (f32, f32) = (120.0, 260.0);
+/// Mid-block crossings keep this far from junctions.
+const JUNCTION_CLEARANCE_M: f32 = 35.0;
+/// Where a signal's pole stands: on the right sidewalk, just past the line.
+const SIGNAL_D_M: f32 = PROFILE.right_edge - 0.5;
+const SIGNAL_BEYOND_LINE_M: f32 = 1.0;
+/// Heights of the side head's and the overhead head's middle lamps, and
+/// where the overhead one hangs.
+const SIDE_HEAD_Z_M: f32 = 2.9;
+const OVERHEAD_Z_M: f32 = 5.0;
+const OVERHEAD_D_M: f32 = -1.0;
+/// Large lamps: the network sees the camera image at a third of KITTI's
+/// resolution, where a real 0.3 m lens at 30 m is about two pixels.
+const LAMP_RADIUS_M: f32 = 0.28;
+const LAMP_SPACING_M: f32 = 0.62;
+
+/// A signal as the sensors see it: a pole on the right sidewalk with a
+/// head at eye height, and a mast arm with a second head over the ego lane.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Signal {
+    /// Ground point of the pole.
+    pub pole: V3,
+    /// Centres of the two heads' middle lamps.
+    pub heads: [V3; 2],
+    /// The road's heading there; the heads face against it.
+    pub heading: f32,
+    pub cycle: LightCycle,
+    pub id: u32,
+}
+
+pub struct TrafficPlan {
+    pub profile: SpeedProfile,
+    pub world: ExpertWorld,
+    pub signals: Vec<Signal>,
+    pub paint: Vec<Paint>,
+}
+
+/// Plans the traffic along `road` for a drive of `duration_s` seconds
+/// starting at arc length `s0`; `traffic_at(t)` is the scenario's density.
+pub fn plan(
+    rng: &mut dyn RngCore,
+    road: &Road,
+    junctions: &[f32],
+    s0: f32,
+    duration_s: f32,
+    traffic_at: &dyn Fn(f32) -> Traffic,
+    first_id: u32,
+) -> TrafficPlan {
+    let length = road.length();
+    let samples = (length / PROFILE_STEP_M) as usize + 1;
+    let headings: Vec<f32> = (0..samples)
+        .map(|i| road.sample(i as f32 * PROFILE_STEP_M).1)
+        .collect();
+    // A new limit at every junction and now and then between.
+    let mut limits = Vec::with_capacity(samples);
+    let mut limit = SPEED_LIMITS_MPS[rng.random_range(0..SPEED_LIMITS_MPS.len())];
+    let mut next_change = rng.random_range(150.0..400.0f32);
+    for i in 0..samples {
+        let s = i as f32 * PROFILE_STEP_M;
+        if s > next_change
+            || junctions
+                .iter()
+                .any(|j| (j - s).abs() < PROFILE_STEP_M / 2.0)
+        {
+            limit = SPEED_LIMITS_MPS[rng.random_range(0..SPEED_LIMITS_MPS.len())];
+            next_change = s + rng.random_range(150.0..400.0f32);
+        }
+        limits.push(limit);
+    }
+    let profile = SpeedProfile::new(PROFILE_STEP_M, &headings, &limits, &DriverStyle::default());
+
+    let mut world = ExpertWorld::default();
+    let mut paint = Vec::new();
+    for &j in junctions {
+        let s = j - JUNCTION_STOP_M;
+        if s > s0 + 10.0 && rng.random_bool(0.8) {
+            world.lights.push(TrafficLight {
+                s,
+                cycle: cycle(rng),
+            });
+            paint.push(Paint::StopLine { s });
+        }
+    }
+    let mut s = s0 + rng.random_range(40.0..CROSSING_SPACING_M.1);
+    while s < length - 30.0 {
+        if junctions
+            .iter()
+            .all(|j| (j - s).abs() > JUNCTION_CLEARANCE_M)
+        {
+            world.crossings.push(Crossing { s, zebra: true });
+            paint.push(Paint::Zebra { s });
+            if rng.random_bool(0.4) {
+                let line = s - CROSSING_STOP_M;
+                world.lights.push(TrafficLight {
+                    s: line,
+                    cycle: cycle(rng),
+                });
+                paint.push(Paint::StopLine { s: line });
+            }
+        }
+        s += rng.random_range(CROSSING_SPACING_M.0..CROSSING_SPACING_M.1);
+    }
+    world.lights.sort_by(|a, b| a.s.total_cmp(&b.s));
+
+    // Pedestrians cross at every crossing now and then, more in dense traffic.
+    for (c, crossing) in world.crossings.iter().enumerate() {
+        let signal = world
+            .lights
+            .iter()
+            .find(|l| (l.s + CROSSING_STOP_M - crossing.s).abs() < 0.5);
+        let mut t = -rng.random_range(0.0..10.0f32);
+        while t < duration_s + 10.0 {
+            let gap = if traffic_at(t.max(0.0)) == Traffic::Dense {
+                6.0
+            } else {
+                14.0
+            };
+            t += gap * rng.random_range(0.4..1.6f32);
+            // At a signalled crossing people walk while the cars have red.
+            let start = signal.map_or(t, |l| next_red(&l.cycle, t));
+            let (d0, d1) = (PROFILE.right_edge - 1.2, PROFILE.left_edge + 1.2);
+            let (d0, d1) = if rng.random_bool(0.5) {
+                (d0, d1)
+            } else {
+                (d1, d0)
+            };
+            world.walkers.push(Walker {
+                crossing: c,
+                t0: start,
+                speed: rng.random_range(1.1..1.6),
+                d0,
+                d1,
+            });
+        }
+    }
+    // Vehicles enter the ego lane ahead of the ego and turn off at a
+    // junction or drive on.
+    let mut t = rng.random_range(0.0..8.0f32);
+    while t < duration_s {
+        let exit_s = junctions
+            .iter()
+            .copied()
+            .filter(|&j| j > s0 && rng.random_bool(0.4))
+            .fold(length, f32::min);
+        world.vehicles.push(Vehicle {
+            enter_t: t,
+            enter_ahead_m: rng.random_range(35.0..70.0),
+            speed_factor: rng.random_range(0.75..1.0),
+            exit_s,
+        });
+        let gap = if traffic_at(t) == Traffic::Dense {
+            5.0
+        } else {
+            14.0
+        };
+        t += gap * rng.random_range(0.5..1.5f32);
+    }
+    let signals = world
+        .lights
+        .iter()
+        .enumerate()
+        .map(|(k, light)| {
+            let s = light.s + SIGNAL_BEYOND_LINE_M;
+            let (pole, heading) = road.offset_point(s, SIGNAL_D_M);
+            let (over, _) = road.offset_point(s, OVERHEAD_D_M);
+            Signal {
+                pole,
+                heads: [
+                    pole + V3::new(0.0, 0.0, SIDE_HEAD_Z_M),
+                    V3::new(over.x, over.y, pole.z + OVERHEAD_Z_M),
+                ],
+                heading,
+                cycle: light.cycle,
+                id: first_id + k as u32,
+            }
+        })
+        .collect();
+    TrafficPlan {
+        profile,
+        world,
+        signals,
+        paint,
+    }
+}
+
+/// A seeded signal plan.
+fn cycle(rng: &mut dyn RngCore) -> LightCycle {
+    LightCycle {
+        green_s: rng.random_range(8.0..20.0),
+        amber_s: 3.0,
+        red_s: rng.random_range(8.0..18.0),
+        offset_s: rng.random_range(0.0..40.0),
+    }
+}
+
+/// The first time at or after `t` when `cycle` is red.
+fn next_red(cycle: &LightCycle, t: f32) -> f32 {
+    let mut at = t;
+    while cycle.state(at) != LightState::Red {
+        at += 0.25;
+    }
+    at + 0.5
+}
+
+impl Signal {
+    /// The pole, the mast arm and the heads' housings: what the LiDAR sees.
+    pub fn fixture(&self) -> Vec<Primitive> {
+        let top = self.heads[1].z + 0.4;
+        let arm_end = V3::new(self.heads[1].x, self.heads[1].y, top);
+        let arm_start = V3::new(self.pole.x, self.pole.y, top);
+        let arm_centre = (arm_start + arm_end) * 0.5;
+        let arm_yaw = (arm_end.y - arm_start.y).atan2(arm_end.x - arm_start.x);
+        let mut parts = vec![
+            Primitive {
+                shape: Shape::Cylinder {
+                    x: self.pole.x,
+                    y: self.pole.y,
+                    radius: 0.1,
+                    z0: self.pole.z,
+                    z1: top + 0.1,
+                },
+                material: Material::Metal,
+                object: self.id,
+            },
+            Primitive {
+                shape: Shape::yaw_box(
+                    arm_centre,
+                    V3::new((arm_end - arm_start).norm() / 2.0, 0.06, 0.06),
+                    arm_yaw,
+                ),
+                material: Material::Metal,
+                object: self.id,
+            },
+        ];
+        let back = V3::new(self.heading.cos(), self.heading.sin(), 0.0);
+        parts.extend(self.heads.iter().map(|&head| Primitive {
+            shape: Shape::yaw_box(
+                head + back * 0.12,
+                V3::new(0.15, 0.36, 1.5 * LAMP_SPACING_M + 0.05),
+                self.heading,
+            ),
+            material: Material::SignalHousing,
+            object: self.id,
+        }));
+        parts
+    }
+
+    /// The lamps at time `t`, the lit ones glowing: what the camera reads
+    /// the state from.
+    pub fn lamps(&self, t: f32) -> Vec<Primitive> {
+        let state = self.cycle.state(t);
+        let front = V3::new(self.heading.cos(), self.heading.sin(), 0.0) * -0.05;
+        self.heads
+            .iter()
+            .flat_map(|&head| {
+                [
+                    (LightState::Red, LAMP_SPACING_M),
+                    (LightState::Amber, 0.0),
+                    (LightState::Green, -LAMP_SPACING_M),
+                ]
+                .map(|(lamp, dz)| Primitive {
+                    shape: Shape::Sphere {
+                        center: head + front + V3::new(0.0, 0.0, dz),
+                        radius: LAMP_RADIUS_M,
+                    },
+                    material: Material::SignalLamp {
+                        colour: lamp,
+                        lit: lamp == state,
+                    },
+                    object: self.id,
+                })
+            })
+            .collect()
+    }
+}
