@@ -18,6 +18,8 @@ pub struct DriverStyle {
     pub max_jerk: f32,
     /// Bound on the lateral acceleration in curves, m/s^2.
     pub lateral_accel: f32,
+    /// A driver aims for the road's speed this far ahead of it, seconds.
+    pub anticipation_s: f32,
 }
 
 impl Default for DriverStyle {
@@ -30,6 +32,7 @@ impl Default for DriverStyle {
             max_decel: 6.0,
             max_jerk: 3.0,
             lateral_accel: 2.5,
+            anticipation_s: 1.0,
         }
     }
 }

@@ -21,7 +21,7 @@ use fusenav_data::{Command, SampleData};
 use fusenav_core::driving::{Ahead, DriverStyle};
 use fusenav_core::nav::Decision;
 use fusenav_data::Predictor;
-use fusenav_kitti::sidecar::ExpertRecord;
+use fusenav_kitti::sidecar::{ExpertRecord, ROAD_AHEAD_STEP_M};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Baseline {
@@ -100,6 +100,19 @@ impl Baseline {
 /// Simulation steps of the oracle per frame, as the expert's.
 const ORACLE_SUBSTEPS: usize = 4;
 
+/// The speed the road allows `ahead_m` in front of the ego, from the
+/// labelled profile (the ego's own where there is none).
+fn road_speed(expert: &ExpertRecord, ahead_m: f32) -> f32 {
+    let profile = &expert.road_speed_ahead_mps;
+    let at = ahead_m / ROAD_AHEAD_STEP_M;
+    let k = (at as usize).min(profile.len().saturating_sub(1));
+    match (profile.get(k), profile.get(k + 1)) {
+        (Some(&a), Some(&b)) => a + (b - a) * (at - k as f32).clamp(0.0, 1.0),
+        (Some(&a), None) => a,
+        _ => expert.road_speed_mps,
+    }
+}
+
 /// The distance the expert's rules drive from `expert`'s state by each
 /// waypoint's frame, the vehicle ahead keeping its speed and the stop
 /// staying where it is.
@@ -122,7 +135,7 @@ fn oracle_travel(expert: &ExpertRecord) -> [f64; WAYPOINTS] {
             .into_iter()
             .chain(stop)
             .min_by(|x, y| x.gap_m.total_cmp(&y.gap_m));
-        let (wanted, _) = style.idm(v, expert.road_speed_mps, ahead);
+        let (wanted, _) = style.idm(v, road_speed(expert, s + v * style.anticipation_s), ahead);
         a = style.bounded(a, wanted, dt);
         v = (v + a * dt).max(0.0);
         s += v * dt;

@@ -145,6 +145,10 @@ pub struct ExpertRecord {
     pub speed_mps: f32,
     /// The speed the road allows here (limit and curves ahead).
     pub road_speed_mps: f32,
+    /// The speed the road allows every [`ROAD_AHEAD_STEP_M`] ahead of the
+    /// ego, from the ego on (the route's map); empty in older sequences.
+    #[serde(default)]
+    pub road_speed_ahead_mps: Vec<f32>,
     /// The next traffic light ahead within [`EXPERT_LOOKAHEAD_M`]: its state
     /// and the distance from the ego to its stop line.
     pub light: Option<(LightState, f32)>,
@@ -158,6 +162,9 @@ pub struct ExpertRecord {
 
 /// How far ahead the expert's labels look, metres.
 pub const EXPERT_LOOKAHEAD_M: f32 = 80.0;
+/// Spacing and count of [`ExpertRecord::road_speed_ahead_mps`].
+pub const ROAD_AHEAD_STEP_M: f32 = 5.0;
+pub const ROAD_AHEAD_SAMPLES: usize = 13;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -395,6 +402,7 @@ mod tests {
                 reason: DriveReason::RedLight,
                 speed_mps: 2.5,
                 road_speed_mps: 11.0,
+                road_speed_ahead_mps: vec![11.0, 10.0, 8.5],
                 light: Some((LightState::Amber, 12.5)),
                 lead: None,
                 stop_m: Some(12.5),

@@ -13,7 +13,10 @@
 
 use fusenav_core::driving::Ahead;
 pub use fusenav_core::driving::DriverStyle;
-use fusenav_kitti::sidecar::{DriveReason, ExpertRecord, LightState, EXPERT_LOOKAHEAD_M};
+use fusenav_kitti::sidecar::{
+    DriveReason, ExpertRecord, LightState, EXPERT_LOOKAHEAD_M, ROAD_AHEAD_SAMPLES,
+    ROAD_AHEAD_STEP_M,
+};
 
 use crate::road::PROFILE;
 
@@ -29,9 +32,6 @@ pub const EGO_FRONT_M: f32 = 2.7;
 pub const CROSSING_STOP_M: f32 = 3.5;
 /// Half the length of a zebra crossing along the road.
 pub const CROSSING_HALF_M: f32 = 2.0;
-
-/// Drivers aim for the road's speed this far ahead of them.
-const ANTICIPATION_S: f32 = 1.0;
 
 /// The speed the road allows at each arc length: the stretch's limit, at
 /// most `sqrt(lateral_accel / curvature)` in curves, and reachable from
@@ -355,13 +355,13 @@ pub fn drive(
             // Front to back: each vehicle follows the one ahead of it.
             let mut leader: Option<Mover> = None;
             for (i, m) in active.iter_mut() {
-                let desired =
-                    profile.allowed(m.s + m.v * ANTICIPATION_S) * world.vehicles[*i].speed_factor;
+                let desired = profile.allowed(m.s + m.v * style.anticipation_s)
+                    * world.vehicles[*i].speed_factor;
                 vehicle_view.advance(m, leader.as_ref(), desired, t, dt);
                 leader = Some(*m);
             }
             let leader = leader.filter(|l| l.s > ego.s);
-            let desired = profile.allowed(ego.s + ego.v * ANTICIPATION_S);
+            let desired = profile.allowed(ego.s + ego.v * style.anticipation_s);
             ego_view.advance(&mut ego, leader.as_ref(), desired, t, dt);
         }
     }
@@ -444,6 +444,9 @@ fn record(view: &View, ego: &Mover, active: &[(usize, Mover)], t: f32) -> Expert
         reason,
         speed_mps: ego.v,
         road_speed_mps: road_speed,
+        road_speed_ahead_mps: (0..ROAD_AHEAD_SAMPLES)
+            .map(|k| profile.allowed(ego.s + k as f32 * ROAD_AHEAD_STEP_M))
+            .collect(),
         light: world.light_ahead(front, t),
         lead,
         stop_m,
