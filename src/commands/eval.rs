@@ -20,7 +20,7 @@ use fusenav_eval::report::summary_table;
 use fusenav_eval::robustness::{corruption_robustness, scenario_robustness};
 use fusenav_eval::{evaluate, EvalOptions, EvalResult, Predictor};
 use fusenav_kitti::dataset::{DatasetConfig, Part, Split};
-use fusenav_kitti::sidecar::FrameRecord;
+use fusenav_kitti::sidecar::{DriveReason, FrameRecord};
 use fusenav_model::{Network, NetworkPredictor};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
@@ -221,6 +221,31 @@ fn frame_range(odometry: &SequenceOdometry) -> String {
     )
 }
 
+/// Per model, the metrics over the frames of each reason the expert driver
+/// labelled (generated data only; empty elsewhere).
+fn reason_tables(results: &[ModelResults]) -> String {
+    let mut md = String::new();
+    for r in results {
+        let rows: Vec<_> = DriveReason::ALL
+            .iter()
+            .filter_map(|&reason| {
+                r.clean
+                    .summary(|f| {
+                        f.tags
+                            .as_ref()
+                            .and_then(|t| t.expert.as_ref())
+                            .is_some_and(|e| e.reason == reason)
+                    })
+                    .map(|summary| (reason.name().to_string(), summary))
+            })
+            .collect();
+        if !rows.is_empty() {
+            let _ = writeln!(md, "### {}\n\n{}", r.model, summary_table(&rows));
+        }
+    }
+    md
+}
+
 /// A results file: each evaluated frame's scenario tags once, then every
 /// model's results (clean and under each corruption).
 #[derive(Serialize)]
@@ -325,6 +350,13 @@ pub fn report(results: &[ModelResults]) -> String {
             "### {} (scenario RI {ri})\n\n{}",
             r.model,
             summary_table(&rows)
+        );
+    }
+    let reasons = reason_tables(results);
+    if !reasons.is_empty() {
+        let _ = writeln!(
+            md,
+            "## By the expert's reason (what the generated driver did and why)\n\n{reasons}"
         );
     }
     if results.iter().any(|r| !r.corrupted.is_empty()) {

@@ -128,6 +128,31 @@ pub enum DriveReason {
     Stopped,
 }
 
+impl DriveReason {
+    pub const ALL: [DriveReason; 7] = [
+        DriveReason::Free,
+        DriveReason::Curve,
+        DriveReason::Following,
+        DriveReason::RedLight,
+        DriveReason::Yielding,
+        DriveReason::Obstacle,
+        DriveReason::Stopped,
+    ];
+
+    /// The name in the sidecar and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            DriveReason::Free => "free",
+            DriveReason::Curve => "curve",
+            DriveReason::Following => "following",
+            DriveReason::RedLight => "red_light",
+            DriveReason::Yielding => "yielding",
+            DriveReason::Obstacle => "obstacle",
+            DriveReason::Stopped => "stopped",
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum LightState {

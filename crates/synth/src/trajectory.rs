@@ -27,6 +27,8 @@ pub const EXPERT_ROAD_AHEAD_FRAMES: usize = 450;
 /// Extra road beyond each end of the drive, metres.
 const ROAD_EXTENSION_M: f32 = 80.0;
 const PROCEDURAL_DT_S: f64 = 0.1;
+/// Half the base of the central difference of a driven pose's heading.
+const HEADING_BASE_M: f32 = 2.0;
 
 #[derive(Clone, Debug)]
 pub struct Trajectory {
@@ -162,10 +164,14 @@ impl Trajectory {
         let velo_poses = s
             .iter()
             .map(|&s| {
-                let (p, heading) = road.sample(s);
-                let (ahead, _) = road.sample(s + 1.0);
-                let (behind, _) = road.sample(s - 1.0);
-                let slope = (ahead.z - behind.z) / (ahead - behind).xy().norm().max(1e-3);
+                // Heading and slope by a central difference over about two
+                // vertices: the segments' own headings kink at every vertex.
+                let (p, _) = road.sample(s);
+                let (ahead, _) = road.sample(s + HEADING_BASE_M);
+                let (behind, _) = road.sample(s - HEADING_BASE_M);
+                let chord = ahead - behind;
+                let heading = chord.y.atan2(chord.x);
+                let slope = chord.z / chord.xy().norm().max(1e-3);
                 let rotation =
                     UnitQuaternion::from_axis_angle(&Vector3::z_axis(), f64::from(heading))
                         * UnitQuaternion::from_axis_angle(
