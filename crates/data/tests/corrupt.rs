@@ -60,15 +60,32 @@ fn each_corruption_changes_its_sensor_deterministically() {
             let b = corrupted(&base, c, severity, 11);
             assert_eq!(a.image, b.image, "{c} {severity} not deterministic");
             assert_eq!(a.scan, b.scan, "{c} {severity} not deterministic");
+            assert_eq!(
+                a.projection, b.projection,
+                "{c} {severity} not deterministic"
+            );
             let image_changed = a.image != base.image;
             let scan_changed = a.scan != base.scan;
             let projection_changed = a.projection != base.projection;
             match c.target() {
                 Target::Camera => assert!(image_changed && !scan_changed, "{c} {severity}"),
                 Target::Lidar => assert!(scan_changed && !image_changed, "{c} {severity}"),
+                // The temporal corruptions act when frames are read, and
+                // change nothing here; spatial misalignment moves the
+                // calibration only, differently for another seed.
+                Target::Both if c.delays(severity) != (0, 0) => assert!(
+                    !image_changed && !scan_changed && !projection_changed,
+                    "{c} {severity}"
+                ),
                 Target::Both => {
-                    let temporal = c.delays(severity) != (0, 0);
-                    assert!(temporal || projection_changed, "{c} {severity}");
+                    let other = corrupted(&base, c, severity, 12);
+                    assert!(
+                        projection_changed
+                            && other.projection != a.projection
+                            && !image_changed
+                            && !scan_changed,
+                        "{c} {severity}"
+                    );
                 }
             }
         }
