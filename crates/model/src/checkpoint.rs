@@ -63,8 +63,13 @@ pub fn load<C: ModelConfig>(dir: &Path, device: &Device) -> Result<(C::Model, C)
     let config_path: PathBuf = dir.join(CONFIG_FILE);
     let config = C::load(&config_path).map_err(|e| error(&config_path, e))?;
     let record_path = dir.join(RECORD_FILE);
+    // The config comes from a file: one that `build` refuses names it.
     let model = config
-        .build(device)?
+        .build(device)
+        .map_err(|e| match e {
+            ModelError::Config(reason) => error(&config_path, reason),
+            e => e,
+        })?
         .try_load_file(&record_path)
         .map_err(|e| error(&record_path, e))?;
     Ok((model, config))

@@ -35,6 +35,29 @@ pub struct FusionNetConfig {
     pub motion_prior: bool,
 }
 
+/// The widest layer (channels, feature, hidden and feed-forward sizes, head
+/// counts) a config may ask for: the shipped networks are at most 128
+/// wide. A checkpoint's `config.json` asking for more is refused before
+/// `init` allocates its weights (4294967296 channels had the process killed
+/// for memory).
+pub const MAX_WIDTH: usize = 1024;
+/// The most Transformer layers and temporal steps a config may ask for.
+pub const MAX_DEPTH: usize = 64;
+/// The most points a config may sample (an HDL-64E scan has about 120k),
+/// and the most neighbours a centre may group.
+pub const MAX_POINTS: usize = 1 << 20;
+pub const MAX_NEIGHBOURS: usize = 1024;
+
+/// Checks named sizes against `1..=max`.
+pub(crate) fn check_sizes(sizes: &[(&str, usize)], max: usize) -> Result<(), ModelError> {
+    match sizes.iter().find(|(_, v)| !(1..=max).contains(v)) {
+        Some((name, value)) => Err(ModelError::Config(format!(
+            "{name} is {value}, outside 1..={max}"
+        ))),
+        None => Ok(()),
+    }
+}
+
 /// The variants the experiments compare (docs/metrics.md).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Variant {
@@ -107,9 +130,44 @@ impl FusionNetConfig {
         self.motion_prior && self.lidar
     }
 
-    /// Checks what `init` would otherwise panic on.
+    /// Checks what `init` would otherwise panic on, or allocate without
+    /// bound for (a checkpoint's `config.json` is read from a file).
     pub fn validate(&self) -> Result<(), ModelError> {
         let p = &self.points;
+        let (image, l) = (&self.image, &self.image.level_channels);
+        let mut widths = vec![
+            ("image.stem_channels", image.stem_channels),
+            ("image.level_channels[0]", l[0]),
+            ("image.level_channels[1]", l[1]),
+            ("image.level_channels[2]", l[2]),
+            ("image.feature_dim", image.feature_dim),
+            ("image.transformer_heads", image.transformer_heads),
+            ("image.transformer_ff", image.transformer_ff),
+            ("fusion.dim", self.fusion.dim),
+            ("fusion.reliability.hidden", self.fusion.reliability.hidden),
+            ("temporal.hidden", self.temporal.hidden),
+            ("temporal.heads", self.temporal.heads),
+            ("head.hidden", self.head.hidden),
+            ("head.bev_channels", self.head.bev_channels),
+        ];
+        widths.extend(p.widths.iter().flatten().map(|&w| ("points.widths", w)));
+        check_sizes(&widths, MAX_WIDTH)?;
+        check_sizes(
+            &[
+                ("image.transformer_layers", image.transformer_layers.max(1)),
+                ("temporal.steps", self.temporal.steps),
+            ],
+            MAX_DEPTH,
+        )?;
+        check_sizes(&[("points.budget", p.budget)], MAX_POINTS)?;
+        check_sizes(&[("points.neighbours", p.neighbours)], MAX_NEIGHBOURS)?;
+        // burn's Dropout takes a probability in [0, 1).
+        if !(0.0..1.0).contains(&image.dropout) {
+            return Err(ModelError::Config(format!(
+                "image.dropout is {}, outside [0, 1)",
+                image.dropout
+            )));
+        }
         if !(self.camera || self.lidar) {
             return Err(ModelError::Config(
                 "at least one of camera and lidar must be on".into(),

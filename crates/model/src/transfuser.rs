@@ -126,6 +126,19 @@ impl TransFuserConfig {
 
     /// Checks what `init` would otherwise panic on.
     pub fn validate(&self) -> Result<(), crate::ModelError> {
+        use crate::config::{check_sizes, MAX_WIDTH};
+        check_sizes(
+            &[
+                ("channels[0]", self.channels[0]),
+                ("channels[1]", self.channels[1]),
+                ("channels[2]", self.channels[2]),
+                ("heads", self.heads),
+                ("hidden", self.hidden),
+                // The BEV decoder's refining layer is half as wide.
+                ("bev_channels / 2", self.bev_channels / 2),
+            ],
+            MAX_WIDTH,
+        )?;
         if self.channels.iter().any(|c| c % self.heads != 0)
             || self.fused_stages.iter().any(|&s| s > 2)
         {

@@ -47,3 +47,66 @@ fn the_peer_round_trips_and_a_missing_checkpoint_is_an_error() {
     );
     assert!(load::<FusionNetConfig>(&dir.path().join("nowhere"), &device).is_err());
 }
+
+/// Found by the fuzz driver's `checkpoint` reader (`crates/fuzz`): a
+/// `config.json` with a head count of 0 panicked in `validate` (a remainder
+/// by zero), a zero width in burn's BatchNorm, a dropout of 1 or more in
+/// burn's Dropout, and 4294967296 channels had the process killed for memory while
+/// `init` allocated the weights. Each is an error naming `config.json`.
+#[test]
+fn a_checkpoint_config_with_impossible_sizes_is_an_error() {
+    use serde_json::{json, Value};
+    let device = Device::flex();
+    let dir = tempfile::tempdir().unwrap();
+    let config_path = dir.path().join(fusenav_model::checkpoint::CONFIG_FILE);
+    let config = common::small_config();
+    save(&config.init(&device).unwrap(), &config, dir.path()).unwrap();
+    let fusion = std::fs::read_to_string(&config_path).unwrap();
+    let peer_dir = tempfile::tempdir().unwrap();
+    let peer = TransFuserConfig::new();
+    save(&peer.init(&device), &peer, peer_dir.path()).unwrap();
+    let peer_path = peer_dir.path().join(fusenav_model::checkpoint::CONFIG_FILE);
+    let transfuser = std::fs::read_to_string(&peer_path).unwrap();
+
+    let broken = |text: &str, pointer: &str, value: Value| {
+        let mut v: Value = serde_json::from_str(text).unwrap();
+        *v.pointer_mut(pointer).unwrap() = value;
+        v.to_string()
+    };
+    for (pointer, value) in [
+        ("/image/transformer_heads", json!(0)),
+        ("/temporal/heads", json!(0)),
+        ("/image/dropout", json!(2.0)),
+        ("/image/dropout", json!(1.0)),
+        ("/image/level_channels/0", json!(0)),
+        ("/image/stem_channels", json!(4_294_967_296u64)),
+        ("/head/bev_channels", json!(4_294_967_296u64)),
+        ("/points/neighbours", json!(4_294_967_296u64)),
+    ] {
+        std::fs::write(&config_path, broken(&fusion, pointer, value.clone())).unwrap();
+        let err = load::<FusionNetConfig>(dir.path(), &device)
+            .map(|_| ())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.starts_with(&format!("{}: ", config_path.display())),
+            "{pointer} = {value}: {err}"
+        );
+    }
+    for (pointer, value) in [
+        ("/heads", json!(0)),
+        ("/channels/0", json!(0)),
+        ("/bev_channels", json!(1)),
+        ("/channels/0", json!(4_294_967_296u64)),
+    ] {
+        std::fs::write(&peer_path, broken(&transfuser, pointer, value.clone())).unwrap();
+        let err = load::<TransFuserConfig>(peer_dir.path(), &device)
+            .map(|_| ())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.starts_with(&format!("{}: ", peer_path.display())),
+            "{pointer} = {value}: {err}"
+        );
+    }
+}
