@@ -170,21 +170,10 @@ impl Trajectory {
                 let (ahead, _) = road.sample(s + HEADING_BASE_M);
                 let (behind, _) = road.sample(s - HEADING_BASE_M);
                 let chord = ahead - behind;
-                let heading = chord.y.atan2(chord.x);
-                let slope = chord.z / chord.xy().norm().max(1e-3);
-                let rotation =
-                    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), f64::from(heading))
-                        * UnitQuaternion::from_axis_angle(
-                            &Vector3::y_axis(),
-                            -f64::from(slope.atan()),
-                        );
-                Pose::from_parts(
-                    Translation3::new(
-                        f64::from(p.x),
-                        f64::from(p.y),
-                        f64::from(p.z + SENSOR_HEIGHT_M),
-                    ),
-                    rotation,
+                velo_pose_on_ground(
+                    p,
+                    chord.y.atan2(chord.x),
+                    chord.z / chord.xy().norm().max(1e-3),
                 )
             })
             .collect();
@@ -346,18 +335,23 @@ impl Route {
         let f = (s / ROUTE_STEP_M - i as f32).clamp(0.0, 1.0);
         let p = self.line[i] + (self.line[j] - self.line[i]) * f;
         let slope = (self.line[j].z - self.line[i].z) / ROUTE_STEP_M;
-        let rotation =
-            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), f64::from(self.heading[i]))
-                * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -f64::from(slope.atan()));
-        Pose::from_parts(
-            Translation3::new(
-                f64::from(p.x),
-                f64::from(p.y),
-                f64::from(p.z + SENSOR_HEIGHT_M),
-            ),
-            rotation,
-        )
+        velo_pose_on_ground(p, self.heading[i], slope)
     }
+}
+
+/// The Velodyne pose above ground point `p`: heading `heading`, level
+/// sideways, pitched with the road's `slope` (rise over run).
+fn velo_pose_on_ground(p: V3, heading: f32, slope: f32) -> Pose {
+    let rotation = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), f64::from(heading))
+        * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -f64::from(slope.atan()));
+    Pose::from_parts(
+        Translation3::new(
+            f64::from(p.x),
+            f64::from(p.y),
+            f64::from(p.z + SENSOR_HEIGHT_M),
+        ),
+        rotation,
+    )
 }
 
 #[cfg(test)]
