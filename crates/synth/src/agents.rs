@@ -16,9 +16,14 @@ use crate::road::{RoadNetwork, PROFILE};
 pub const FIRST_AGENT_ID: u32 = 1_000_000;
 const EGO_ROAD: usize = 0;
 const ONCOMING_LANE_M: f32 = PROFILE.centre_line + 1.75;
-const CYCLE_LANE_M: f32 = PROFILE.parking_line;
+/// Cyclists ride just inside the ego lane, clear of the parked cars.
+const CYCLE_LANE_M: f32 = PROFILE.parking_line + 0.45;
 pub const CAR_SIZE: V3 = V3::new(4.3, 1.8, 1.5);
 const CYCLIST_SIZE: V3 = V3::new(1.8, 0.6, 1.75);
+/// Where people walk along the sidewalks, by side (right, left) and
+/// direction (with the ego's, against it): apart by more than a person's
+/// width, and clear of the lamp posts and of those who cross.
+const SIDEWALK_LANES_M: [[f32; 2]; 2] = [[-5.9, -6.5], [6.8, 7.4]];
 const PEDESTRIAN_SIZE: V3 = V3::new(0.5, 0.5, 1.75);
 /// Half the time step of the velocity's central difference.
 const VELOCITY_DT_S: f32 = 0.05;
@@ -74,11 +79,7 @@ impl Agent {
                 if t < first.0 || t > last.0 {
                     return None;
                 }
-                let k = samples
-                    .partition_point(|&(ts, _)| ts <= t)
-                    .clamp(1, samples.len() - 1);
-                let ((ta, sa), (tb, sb)) = (samples[k - 1], samples[k]);
-                let s = sa + (sb - sa) * ((t - ta) / (tb - ta).max(1e-6)).clamp(0.0, 1.0);
+                let s = arc_at(samples, t);
                 if s < 0.0 || s > road.length() {
                     return None;
                 }
@@ -93,24 +94,10 @@ impl Agent {
                     },
                 ))
             }
-            Motion::Crossing {
-                s,
-                d0,
-                d1,
-                t0,
-                speed,
-            } => {
-                let walked = (t - t0) * speed;
-                let span = (d1 - d0).abs();
-                if walked < 0.0 || walked > span {
-                    return None;
-                }
-                let d = d0 + (d1 - d0).signum() * walked;
+            Motion::Crossing { s, .. } => {
+                let (d, direction) = self.crossing_offset(t)?;
                 let (p, heading) = road.offset_point(*s, d);
-                Some((
-                    p,
-                    heading + (d1 - d0).signum() * std::f32::consts::FRAC_PI_2,
-                ))
+                Some((p, heading + direction * std::f32::consts::FRAC_PI_2))
             }
         }
     }
@@ -349,12 +336,10 @@ pub fn spawn_agents(
                     }
                 }
                 _ => {
-                    let side = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
-                    let d = (PROFILE.outer_edge(side)
-                        + side * (PROFILE.left_edge.max(-PROFILE.right_edge)))
-                        / 2.0;
-                    let d = d.clamp(PROFILE.right_edge - 2.0, PROFILE.left_edge + 2.0);
-                    let v = rng.random_range(-1.5..1.5f32);
+                    let (side, backwards) = (rng.random_range(0..2), rng.random_range(0..2));
+                    let d = SIDEWALK_LANES_M[side][backwards];
+                    let pace = rng.random_range(0.6..1.5f32);
+                    let v = if backwards == 1 { -pace } else { pace };
                     let s0 = s_then + rng.random_range(-10.0..60.0f32);
                     Motion::Along {
                         d,
@@ -371,6 +356,86 @@ pub fn spawn_agents(
         }
     }
     agents
+}
+
+/// `candidates` without those that would run into one of `kept` or into a
+/// candidate before them: a faster car catching up with a slower one, two
+/// people meeting on a sidewalk lane, a car through someone on a crossing.
+pub fn without_collisions(mut kept: Vec<Agent>, candidates: Vec<Agent>) -> Vec<Agent> {
+    for agent in candidates {
+        if !kept.iter().any(|other| agent.runs_into(other)) {
+            kept.push(agent);
+        }
+    }
+    kept
+}
+
+impl Agent {
+    /// Where along and across the ego road the agent is at `t`, and its
+    /// extent along and across it.
+    fn road_box(&self, t: f32) -> Option<([f32; 2], [f32; 2])> {
+        let (length, width) = (self.size.x, self.size.y);
+        match &self.motion {
+            Motion::Along { d, samples } => {
+                let (first, last) = (samples.first()?, samples.last()?);
+                (first.0..=last.0)
+                    .contains(&t)
+                    .then(|| ([arc_at(samples, t), *d], [length, width]))
+            }
+            Motion::Crossing { s, .. } => {
+                let (p, _) = self.crossing_offset(t)?;
+                Some(([*s, p], [width, length]))
+            }
+        }
+    }
+
+    /// Lateral offset and direction of a crossing agent at `t`.
+    fn crossing_offset(&self, t: f32) -> Option<(f32, f32)> {
+        let Motion::Crossing {
+            d0, d1, t0, speed, ..
+        } = self.motion
+        else {
+            return None;
+        };
+        let walked = (t - t0) * speed;
+        (0.0..=(d1 - d0).abs())
+            .contains(&walked)
+            .then(|| (d0 + (d1 - d0).signum() * walked, (d1 - d0).signum()))
+    }
+
+    /// Whether the two ever come within half a metre of each other along
+    /// the road while their lanes overlap.
+    fn runs_into(&self, other: &Agent) -> bool {
+        const STEP_S: f32 = 0.25;
+        const MARGIN_M: f32 = 0.5;
+        let span = |a: &Agent| match &a.motion {
+            Motion::Along { samples, .. } => (samples[0].0, samples[samples.len() - 1].0),
+            Motion::Crossing {
+                d0, d1, t0, speed, ..
+            } => (*t0, t0 + (d1 - d0).abs() / speed),
+        };
+        let ((a0, a1), (b0, b1)) = (span(self), span(other));
+        let (from, to) = (a0.max(b0), a1.min(b1));
+        (0..)
+            .map(|k| from + k as f32 * STEP_S)
+            .take_while(|&t| t <= to)
+            .any(|t| {
+                let (Some((p, e)), Some((q, f))) = (self.road_box(t), other.road_box(t)) else {
+                    return false;
+                };
+                (p[0] - q[0]).abs() < (e[0] + f[0]) / 2.0 + MARGIN_M
+                    && (p[1] - q[1]).abs() < (e[1] + f[1]) / 2.0
+            })
+    }
+}
+
+/// Arc length at time `t` of `(time, arc length)` samples, linear between.
+fn arc_at(samples: &[(f32, f32)], t: f32) -> f32 {
+    let k = samples
+        .partition_point(|&(ts, _)| ts <= t)
+        .clamp(1, samples.len() - 1);
+    let ((ta, sa), (tb, sb)) = (samples[k - 1], samples[k]);
+    sa + (sb - sa) * ((t - ta) / (tb - ta).max(1e-6)).clamp(0.0, 1.0)
 }
 
 /// A car in the ego lane, driving ahead of the ego for a while: it closes in
@@ -418,7 +483,7 @@ pub fn expert_agents(
             ObjectClass::Pedestrian,
             PEDESTRIAN_SIZE,
             Motion::Crossing {
-                s: world.crossings[w.crossing].s,
+                s: world.crossings[w.crossing].s + w.along_m,
                 d0: w.d0,
                 d1: w.d1,
                 t0: w.t0,

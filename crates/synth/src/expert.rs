@@ -131,10 +131,11 @@ pub struct Crossing {
 }
 
 /// Someone walking across the road at a crossing, from lateral offset `d0`
-/// to `d1`, starting at `t0`.
+/// to `d1`, starting at `t0`, `along_m` from the crossing's centre line.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Walker {
     pub crossing: usize,
+    pub along_m: f32,
     pub t0: f32,
     pub speed: f32,
     pub d0: f32,
@@ -142,6 +143,11 @@ pub struct Walker {
 }
 
 impl Walker {
+    /// The time span of the walk.
+    pub fn walking(&self) -> (f32, f32) {
+        (self.t0, self.t0 + (self.d1 - self.d0).abs() / self.speed)
+    }
+
     /// Lateral offset at time `t`, while walking.
     pub fn offset(&self, t: f32) -> Option<f32> {
         let walked = (t - self.t0) * self.speed;
@@ -576,6 +582,7 @@ mod tests {
             }],
             walkers: vec![Walker {
                 crossing: 0,
+                along_m: 0.5,
                 t0: 6.0,
                 speed: 1.2,
                 d0: PROFILE.right_edge - 1.5,

@@ -18,6 +18,9 @@ const TURN_WINDOW_M: f32 = 16.0;
 const SIDE_ROAD_M: f32 = 60.0;
 const LAMP_SPACING_M: f32 = 32.0;
 const PARKING_SLOT_M: f32 = 6.2;
+/// How far from a place kept clear parked cars and lamps stay.
+const KEEP_CLEAR_PARKING_M: f32 = 8.0;
+const KEEP_CLEAR_LAMP_M: f32 = 2.5;
 
 const FACADE_COLOURS: [Rgb; 7] = [
     [0.45, 0.4, 0.32],
@@ -94,6 +97,7 @@ impl Footprint {
 struct Builder<'a> {
     rng: &'a mut dyn RngCore,
     roads: &'a RoadNetwork,
+    keep_clear: &'a [f32],
     primitives: Vec<Primitive>,
     footprints: Vec<Footprint>,
     next_id: u32,
@@ -107,6 +111,12 @@ impl Builder<'_> {
 
     fn ground(&self, x: f32, y: f32) -> f32 {
         self.roads.height(x, y).0
+    }
+
+    /// Whether arc length `s` of the driven road is within `margin` of a
+    /// place to keep clear.
+    fn near_kept_clear(&self, s: f32, margin: f32) -> bool {
+        self.keep_clear.iter().any(|k| (k - s).abs() < margin)
     }
 
     /// Claims a footprint if it lies off every road and clear of the others.
@@ -151,11 +161,16 @@ impl Builder<'_> {
                     };
                     if self.claim(footprint, &[]) {
                         let colour = FACADE_COLOURS[self.rng.random_range(0..FACADE_COLOURS.len())];
-                        let base = self.ground(p.x, p.y) - BURIED_M;
+                        // Buried below the lowest ground under it, so no corner floats on a slope.
+                        let lowest = footprint
+                            .samples()
+                            .map(|(x, y)| self.ground(x, y))
+                            .fold(f32::INFINITY, f32::min);
+                        let (base, top) = (lowest - BURIED_M, self.ground(p.x, p.y) + height);
                         let id = self.id();
                         let shape = Shape::yaw_box(
-                            V3::new(p.x, p.y, base + (height + BURIED_M) / 2.0),
-                            V3::new(width / 2.0, depth / 2.0, (height + BURIED_M) / 2.0),
+                            V3::new(p.x, p.y, (base + top) / 2.0),
+                            V3::new(width / 2.0, depth / 2.0, (top - base) / 2.0),
                             yaw,
                         );
                         self.push(shape, Material::Facade { colour, seed: id }, id);
@@ -253,7 +268,11 @@ impl Builder<'_> {
         while s < length {
             let (p, heading) =
                 self.roads.roads[road].offset_point(s, PROFILE.right_edge - CURB_WIDTH_M - 0.5);
+            let lamp_s = s;
             s += LAMP_SPACING_M;
+            if self.near_kept_clear(lamp_s, KEEP_CLEAR_LAMP_M) {
+                continue;
+            }
             let on_sidewalk = self
                 .roads
                 .query(p.x, p.y)
@@ -297,7 +316,9 @@ impl Builder<'_> {
                 id,
             );
             heads.push(head - V3::new(0.0, 0.0, 0.2));
-            if self.rng.random_bool(0.35) {
+            if self.rng.random_bool(0.35)
+                && !self.near_kept_clear(s - LAMP_SPACING_M / 2.0, KEEP_CLEAR_LAMP_M)
+            {
                 let (q, heading) = self.roads.roads[road].offset_point(
                     s - LAMP_SPACING_M / 2.0,
                     PROFILE.right_edge - CURB_WIDTH_M - 0.4,
@@ -374,7 +395,10 @@ impl Builder<'_> {
             if self.rng.random_bool(0.3) {
                 occupied = !occupied;
             }
-            if !occupied || junctions.iter().any(|j| (j - s).abs() < 25.0) {
+            if !occupied
+                || junctions.iter().any(|j| (j - s).abs() < 25.0)
+                || self.near_kept_clear(s, KEEP_CLEAR_PARKING_M)
+            {
                 continue;
             }
             let (p, yaw) = road.offset_point(s, d);
@@ -411,52 +435,67 @@ impl Builder<'_> {
     }
 }
 
-/// Arc lengths along `road` where it turns like at a junction, with the
-/// side roads there: the incoming direction continued and the outgoing one
-/// extended backwards.
-fn junctions(road: &Road) -> (Vec<f32>, Vec<Road>) {
-    let window = (TURN_WINDOW_M / crate::road::VERTEX_SPACING_M) as usize;
-    let n = road.points.len();
-    let heading = |i: usize| {
-        let (a, b) = (road.points[i.min(n - 2)], road.points[i.min(n - 2) + 1]);
-        (b.y - a.y).atan2(b.x - a.x)
-    };
-    let turn = |i: usize| {
-        let d = heading(i + window) - heading(i - window);
-        d.sin().atan2(d.cos())
-    };
-    let (mut at, mut side_roads) = (Vec::new(), Vec::new());
-    let mut i = window;
-    while i + window < n - 1 {
-        if turn(i).abs() > JUNCTION_TURN_RAD
-            && (i - window..=i + window)
-                .all(|j| j < window || j + window >= n - 1 || turn(j).abs() <= turn(i).abs())
-        {
-            at.push(road.s[i]);
-            let (before, after) = (road.points[i - window], road.points[i + window]);
-            let (h_in, h_out) = (heading(i - window), heading(i + window));
-            let ahead = V3::new(h_in.cos(), h_in.sin(), 0.0) * SIDE_ROAD_M;
-            let behind = V3::new(h_out.cos(), h_out.sin(), 0.0) * SIDE_ROAD_M;
-            side_roads.push(Road::from_polyline(&[before, before + ahead]));
-            side_roads.push(Road::from_polyline(&[after - behind, after]));
-            i += 2 * window;
-        } else {
-            i += 1;
-        }
-    }
-    (at, side_roads)
+/// The roads of a world: the driven one, the arc lengths along it of the
+/// junctions where it turns, and the side roads there (the incoming
+/// direction continued and the outgoing one extended backwards).
+pub struct Streets {
+    pub ego: Road,
+    pub junctions: Vec<f32>,
+    side_roads: Vec<Road>,
 }
 
-/// Lays the world out around the ground line of the drive.
-pub fn lay_out(road_line: &[V3], rng: &mut dyn RngCore) -> Layout {
-    let ego_road = Road::from_polyline(road_line);
-    let (junction_s, side_roads) = junctions(&ego_road);
-    let mut roads = vec![ego_road];
-    roads.extend(side_roads);
+impl Streets {
+    /// The streets around the ground line of the drive.
+    pub fn new(road_line: &[V3]) -> Self {
+        let road = Road::from_polyline(road_line);
+        let window = (TURN_WINDOW_M / crate::road::VERTEX_SPACING_M) as usize;
+        let n = road.points.len();
+        let heading = |i: usize| {
+            let (a, b) = (road.points[i.min(n - 2)], road.points[i.min(n - 2) + 1]);
+            (b.y - a.y).atan2(b.x - a.x)
+        };
+        let turn = |i: usize| {
+            let d = heading(i + window) - heading(i - window);
+            d.sin().atan2(d.cos())
+        };
+        let (mut junctions, mut side_roads) = (Vec::new(), Vec::new());
+        let mut i = window;
+        while i + window < n - 1 {
+            if turn(i).abs() > JUNCTION_TURN_RAD
+                && (i - window..=i + window)
+                    .all(|j| j < window || j + window >= n - 1 || turn(j).abs() <= turn(i).abs())
+            {
+                junctions.push(road.s[i]);
+                let (before, after) = (road.points[i - window], road.points[i + window]);
+                let (h_in, h_out) = (heading(i - window), heading(i + window));
+                let ahead = V3::new(h_in.cos(), h_in.sin(), 0.0) * SIDE_ROAD_M;
+                let behind = V3::new(h_out.cos(), h_out.sin(), 0.0) * SIDE_ROAD_M;
+                side_roads.push(Road::from_polyline(&[before, before + ahead]));
+                side_roads.push(Road::from_polyline(&[after - behind, after]));
+                i += 2 * window;
+            } else {
+                i += 1;
+            }
+        }
+        Self {
+            ego: road,
+            junctions,
+            side_roads,
+        }
+    }
+}
+
+/// Lays the world out along `streets`. `keep_clear` are arc lengths along
+/// the driven road (crossings, signal poles) where nothing may park and no
+/// lamp or sign may stand.
+pub fn lay_out(streets: Streets, keep_clear: &[f32], rng: &mut dyn RngCore) -> Layout {
+    let mut roads = vec![streets.ego];
+    roads.extend(streets.side_roads);
     let network = RoadNetwork::new(roads);
     let mut builder = Builder {
         rng,
         roads: &network,
+        keep_clear,
         primitives: Vec::new(),
         footprints: Vec::new(),
         next_id: 0,
@@ -466,7 +505,7 @@ pub fn lay_out(road_line: &[V3], rng: &mut dyn RngCore) -> Layout {
         builder.curbs_along(road);
     }
     let lamps = builder.lamps_along(0);
-    let parked = builder.parked_cars(&junction_s);
+    let parked = builder.parked_cars(&streets.junctions);
     for road in 0..road_count {
         for side in [-1.0, 1.0] {
             builder.buildings_along(road, side);
@@ -478,7 +517,7 @@ pub fn lay_out(road_line: &[V3], rng: &mut dyn RngCore) -> Layout {
     let primitives = builder.primitives;
     Layout {
         roads: network,
-        junctions: junction_s,
+        junctions: streets.junctions,
         primitives,
         lamps,
         parked,
@@ -520,7 +559,7 @@ mod tests {
             .map(|i| V3::new(i as f32 * 2.0, (i as f32 * 0.02).sin() * 20.0, 0.0))
             .collect();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-        let layout = lay_out(&line, &mut rng);
+        let layout = lay_out(Streets::new(&line), &[], &mut rng);
         assert!(layout.primitives.len() > 100);
         for p in &layout.primitives {
             if matches!(p.material, Material::Facade { .. } | Material::Bark) {

@@ -1,6 +1,9 @@
 //! The road network: polylines on the ground with one cross-section, a grid
 //! of their segments for "which road is here" queries, and a height raster of
-//! the ground they define, intersected by rays with Newton steps.
+//! the ground the driven road defines, intersected by rays with Newton steps
+//! (a march where they fail).
+
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
 
 use crate::geometry::{Ray, V3};
 
@@ -9,6 +12,11 @@ pub const VERTEX_SPACING_M: f32 = 2.0;
 const GRID_CELL_M: f32 = 8.0;
 const HEIGHT_CELL_M: f32 = 2.0;
 const NEWTON_STEPS: usize = 5;
+/// The march that backs up Newton's method: its first step and its growth
+/// with distance.
+const MARCH_STEP_M: f32 = 0.5;
+const MARCH_GROWTH: f32 = 0.02;
+const BISECTIONS: usize = 24;
 /// How close to the ground a ray's hit must come.
 pub const GROUND_TOLERANCE_M: f32 = 0.01;
 /// How far beyond the roads the ground extends (the camera's far field).
@@ -184,6 +192,22 @@ impl Grid {
         (cx, cy)
     }
 
+    /// The value at (x, y) of `values` given at the nodes, and its
+    /// gradient, bilinear in each cell (clamped to the raster).
+    fn bilinear(&self, values: &[f32], x: f32, y: f32) -> (f32, [f32; 2]) {
+        let fx = ((x - self.origin[0]) / self.cell).clamp(0.0, (self.nx - 2) as f32);
+        let fy = ((y - self.origin[1]) / self.cell).clamp(0.0, (self.ny - 2) as f32);
+        let (ix, iy) = (fx.floor() as usize, fy.floor() as usize);
+        let (tx, ty) = (fx - ix as f32, fy - iy as f32);
+        let at = |dx: usize, dy: usize| values[(iy + dy) * self.nx + ix + dx];
+        let (h00, h10, h01, h11) = (at(0, 0), at(1, 0), at(0, 1), at(1, 1));
+        let bottom = h00 + (h10 - h00) * tx;
+        let top = h01 + (h11 - h01) * tx;
+        let gx = ((h10 - h00) * (1.0 - ty) + (h11 - h01) * ty) / self.cell;
+        let gy = (top - bottom) / self.cell;
+        (bottom + (top - bottom) * ty, [gx, gy])
+    }
+
     fn node_xy(&self, ix: usize, iy: usize) -> (f32, f32) {
         (
             self.origin[0] + ix as f32 * self.cell,
@@ -246,11 +270,116 @@ pub struct RoadNetwork {
     cell_segments: Vec<u32>,
     heights: Grid,
     height_values: Vec<f32>,
+    max_height: f32,
+}
+
+/// The ground as the driven road shapes it. Near the road, a Shepard blend
+/// of the heights of the road vertices around: it passes through each
+/// vertex, so the road lies on the ground. Farther out, a smoother
+/// inverse-square blend of all of them: the far field, between the roads.
+struct Terrain {
+    tree: ImmutableKdTree<f32, 2>,
+    heights: Vec<f32>,
+    far: Grid,
+    far_values: Vec<f32>,
+}
+
+/// Up to this distance from the road the ground is the road's own; from
+/// [`FAR_FIELD_M`] on, the wide blend's.
+const NEAR_FIELD_M: f32 = 8.0;
+const FAR_FIELD_M: f32 = 20.0;
+const FAR_CELL_M: f32 = 16.0;
+/// Road vertices this near shape the ground near the road.
+const LOCAL_REACH_M: f32 = 2.0 * FAR_FIELD_M;
+
+impl Terrain {
+    fn new(road: &Road) -> Self {
+        let xy: Vec<[f32; 2]> = road.points.iter().map(|p| [p.x, p.y]).collect();
+        let heights: Vec<f32> = road.points.iter().map(|p| p.z).collect();
+        let (mut min, mut max) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
+        for p in &xy {
+            min = [min[0].min(p[0]), min[1].min(p[1])];
+            max = [max[0].max(p[0]), max[1].max(p[1])];
+        }
+        let far = Grid {
+            origin: [min[0] - WORLD_MARGIN_M, min[1] - WORLD_MARGIN_M],
+            cell: FAR_CELL_M,
+            nx: ((max[0] - min[0] + 2.0 * WORLD_MARGIN_M) / FAR_CELL_M).ceil() as usize + 2,
+            ny: ((max[1] - min[1] + 2.0 * WORLD_MARGIN_M) / FAR_CELL_M).ceil() as usize + 2,
+        };
+        let far_values = (0..far.ny)
+            .flat_map(|iy| (0..far.nx).map(move |ix| (ix, iy)))
+            .map(|(ix, iy)| {
+                let (x, y) = far.node_xy(ix, iy);
+                let (mut sum, mut weights) = (0.0, 0.0);
+                for (p, z) in xy.iter().zip(&heights) {
+                    let w =
+                        1.0 / ((p[0] - x).powi(2) + (p[1] - y).powi(2) + FAR_CELL_M * FAR_CELL_M);
+                    sum += w * z;
+                    weights += w;
+                }
+                sum / weights
+            })
+            .collect();
+        Self {
+            tree: ImmutableKdTree::new_from_slice(&xy),
+            heights,
+            far,
+            far_values,
+        }
+    }
+
+    fn height(&self, x: f32, y: f32) -> f32 {
+        let nearest = self.tree.nearest_one::<SquaredEuclidean>(&[x, y]);
+        let blend = (nearest.distance.sqrt() - NEAR_FIELD_M) / (FAR_FIELD_M - NEAR_FIELD_M);
+        let blend = blend.clamp(0.0, 1.0);
+        let blend = blend * blend * (3.0 - 2.0 * blend);
+        if blend >= 1.0 {
+            return self.far_height(x, y);
+        }
+        // Inverse fourth powers, tapered to zero at the reach: the road's own
+        // height on it, and where two stretches of road come near each other
+        // a slope between them instead of a step where either is nearer.
+        let reach2 = LOCAL_REACH_M * LOCAL_REACH_M;
+        let (mut sum, mut weights) = (0.0, 0.0);
+        for n in self
+            .tree
+            .within_unsorted::<SquaredEuclidean>(&[x, y], reach2)
+        {
+            let z = self.heights[n.item as usize];
+            if n.distance < 1e-8 {
+                return z;
+            }
+            let taper = 1.0 - n.distance / reach2;
+            let w = taper * taper / (n.distance * n.distance);
+            sum += w * z;
+            weights += w;
+        }
+        let local = if weights > 0.0 {
+            sum / weights
+        } else {
+            self.heights[nearest.item as usize]
+        };
+        local + (self.far_height(x, y) - local) * blend
+    }
+
+    /// The wide blend, bilinear between the nodes of its coarse raster.
+    fn far_height(&self, x: f32, y: f32) -> f32 {
+        self.far.bilinear(&self.far_values, x, y).0
+    }
 }
 
 impl RoadNetwork {
-    /// Needs at least one road.
-    pub fn new(roads: Vec<Road>) -> Self {
+    /// Needs at least one road. The first road, the driven one, shapes the
+    /// ground; the others are laid onto it, so that every road surface and
+    /// the terrain between them is one smooth height field.
+    pub fn new(mut roads: Vec<Road>) -> Self {
+        let terrain = Terrain::new(&roads[0]);
+        for road in &mut roads[1..] {
+            for p in &mut road.points {
+                p.z = terrain.height(p.x, p.y);
+            }
+        }
         let segments: Vec<Segment> = roads
             .iter()
             .enumerate()
@@ -322,36 +451,18 @@ impl RoadNetwork {
             cell_segments,
             heights,
             height_values: Vec::new(),
+            max_height: f32::NEG_INFINITY,
         };
-        network.height_values = network.ground_heights();
+        let h = &network.heights;
+        network.height_values = (0..h.ny)
+            .flat_map(|iy| (0..h.nx).map(move |ix| h.node_xy(ix, iy)))
+            .map(|(x, y)| terrain.height(x, y))
+            .collect();
+        network.max_height = network
+            .height_values
+            .iter()
+            .fold(f32::NEG_INFINITY, |hi, &z| hi.max(z));
         network
-    }
-
-    /// The ground height at every node of the height raster: that of the
-    /// nearest road (the nearest segment over all roads far from any road).
-    fn ground_heights(&self) -> Vec<f32> {
-        let h = &self.heights;
-        let mut values = Vec::with_capacity(h.nx * h.ny);
-        let mut far_cache: Vec<Option<f32>> = vec![None; self.grid.nx * self.grid.ny];
-        for iy in 0..h.ny {
-            for ix in 0..h.nx {
-                let (x, y) = h.node_xy(ix, iy);
-                let near = self.candidates(x, y).iter().copied();
-                let height = match self.nearest(x, y, None, near) {
-                    Some(sample) => sample.height,
-                    None => {
-                        let (cx, cy) = self.grid.cell_of(x, y);
-                        *far_cache[cy * self.grid.nx + cx].get_or_insert_with(|| {
-                            let (gx, gy) = self.grid.node_xy(cx, cy);
-                            let all = 0..self.segments.len() as u32;
-                            self.nearest(gx, gy, None, all).map_or(0.0, |s| s.height)
-                        })
-                    }
-                };
-                values.push(height);
-            }
-        }
-        values
     }
 
     fn candidates(&self, x: f32, y: f32) -> &[u32] {
@@ -419,44 +530,78 @@ impl RoadNetwork {
 
     /// Ground height at (x, y) and its gradient, bilinear in the raster.
     pub fn height(&self, x: f32, y: f32) -> (f32, [f32; 2]) {
-        let h = &self.heights;
-        let fx = ((x - h.origin[0]) / h.cell).clamp(0.0, (h.nx - 2) as f32);
-        let fy = ((y - h.origin[1]) / h.cell).clamp(0.0, (h.ny - 2) as f32);
-        let (ix, iy) = (fx.floor() as usize, fy.floor() as usize);
-        let (tx, ty) = (fx - ix as f32, fy - iy as f32);
-        let at = |dx: usize, dy: usize| self.height_values[(iy + dy) * h.nx + ix + dx];
-        let (h00, h10, h01, h11) = (at(0, 0), at(1, 0), at(0, 1), at(1, 1));
-        let bottom = h00 + (h10 - h00) * tx;
-        let top = h01 + (h11 - h01) * tx;
-        let gx = ((h10 - h00) * (1.0 - ty) + (h11 - h01) * ty) / h.cell;
-        let gy = (top - bottom) / h.cell;
-        (bottom + (top - bottom) * ty, [gx, gy])
+        self.heights.bilinear(&self.height_values, x, y)
     }
 
     /// Where a ray meets the ground before `t_max`, and the ground's
-    /// gradient there (Newton steps on the height raster, from the plane
-    /// under the ray's origin, until within [`GROUND_TOLERANCE_M`]).
+    /// gradient there: Newton steps on the height raster from the plane under
+    /// the ray's origin, until within [`GROUND_TOLERANCE_M`]; where they do
+    /// not converge (a crest, a kink of the raster), a march along the ray
+    /// and bisection of the first crossing.
     pub fn intersect_ground(&self, ray: &Ray, t_max: f32) -> Option<(f32, [f32; 2])> {
         if ray.dir.z > -1e-4 {
             return None;
         }
+        let above = |t: f32| {
+            let p = ray.at(t);
+            p.z - self.height(p.x, p.y).0
+        };
         let (h0, _) = self.height(ray.origin.x, ray.origin.y);
         let mut t = (h0 - ray.origin.z) / ray.dir.z;
         for _ in 0..NEWTON_STEPS {
             if !(0.0..t_max * 1.5).contains(&t) {
-                return None;
+                break;
             }
             let p = ray.at(t);
             let (h, g) = self.height(p.x, p.y);
             let f = p.z - h;
             if f.abs() < GROUND_TOLERANCE_M {
-                return (t < t_max).then_some((t, g));
+                // A root, but maybe not the first one along the ray.
+                if t < 2.0 || above(t * 0.5) > 0.0 {
+                    return (t < t_max).then_some((t, g));
+                }
+                break;
             }
             let slope = ray.dir.z - (g[0] * ray.dir.x + g[1] * ray.dir.y);
             if slope > -1e-4 {
-                return None;
+                break;
             }
             t -= f / slope;
+        }
+        self.march_ground(ray, t_max, above)
+    }
+
+    fn march_ground(
+        &self,
+        ray: &Ray,
+        t_max: f32,
+        above: impl Fn(f32) -> f32,
+    ) -> Option<(f32, [f32; 2])> {
+        if above(0.0) <= 0.0 {
+            return Some((0.0, self.height(ray.origin.x, ray.origin.y).1));
+        }
+        // No crossing before the ray comes down to the highest ground.
+        let mut lo = if ray.origin.z > self.max_height {
+            (self.max_height - ray.origin.z) / ray.dir.z
+        } else {
+            0.0
+        };
+        while lo < t_max {
+            let hi = (lo + MARCH_STEP_M + MARCH_GROWTH * lo).min(t_max);
+            if above(hi) <= 0.0 {
+                let (mut a, mut b) = (lo, hi);
+                for _ in 0..BISECTIONS {
+                    let mid = 0.5 * (a + b);
+                    if above(mid) > 0.0 {
+                        a = mid;
+                    } else {
+                        b = mid;
+                    }
+                }
+                let p = ray.at(b);
+                return Some((b, self.height(p.x, p.y).1));
+            }
+            lo = hi;
         }
         None
     }

@@ -7,7 +7,7 @@ use fusenav_kitti::{Calibration, Scan};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::agents::{expert_agents, spawn_agents, EgoTimeline, FIRST_AGENT_ID};
+use crate::agents::{expert_agents, spawn_agents, without_collisions, EgoTimeline, FIRST_AGENT_ID};
 use crate::bev::{bev_grid, object_boxes};
 use crate::bvh::Bvh;
 use crate::calib::{kitti_calibration, scaled_size};
@@ -15,12 +15,12 @@ use crate::camera::{render, world_from_ego, CameraModel, Render};
 use crate::config::{Driver, SequenceConfig, SynthConfig, TrajectorySource};
 use crate::error::{Result, SynthError};
 use crate::expert::{self, DriverStyle, FRAME_DT_S};
-use crate::layout::lay_out;
+use crate::layout::{lay_out, Streets};
 use crate::lidar::scan;
 use crate::light::{EgoAxes, Environment};
 use crate::noise::hash;
 use crate::scene::{FrameScene, World};
-use crate::traffic;
+use crate::traffic::{self, TrafficPlan};
 use crate::trajectory::{Trajectory, EXPERT_ROAD_AHEAD_FRAMES, ROAD_MARGIN_FRAMES};
 
 /// Ids of the signals (below the agents', above the static scenery's) and
@@ -93,32 +93,34 @@ impl<'c> SequenceRenderer<'c> {
         };
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let sun_azimuth = rng.random_range(0.0..std::f32::consts::TAU);
-        let mut layout = lay_out(&trajectory.road_line, &mut rng);
+        let streets = Streets::new(&trajectory.road_line);
         let frame_traffic = |frame: usize| sequence.scenario_at(frame).traffic;
+        let plan = (config.driver == Driver::Expert).then(|| {
+            let traffic_at = |t: f32| frame_traffic((t / FRAME_DT_S) as usize);
+            traffic::plan(
+                &mut rng,
+                &streets.ego,
+                &streets.junctions,
+                trajectory.ego_s[0],
+                trajectory.len() as f32 * FRAME_DT_S,
+                &traffic_at,
+                FIRST_SIGNAL_ID,
+            )
+        });
+        let keep_clear = plan.as_ref().map_or_else(Vec::new, TrafficPlan::keep_clear);
+        let mut layout = lay_out(streets, &keep_clear, &mut rng);
         let mut signals = Vec::new();
         let mut expert = None;
         let mut agents = Vec::new();
-        if config.driver == Driver::Expert {
+        if let Some(plan) = plan {
             let road = &layout.roads.roads[0];
-            let frames = trajectory.len();
-            let duration = frames as f32 * FRAME_DT_S;
-            let traffic_at = |t: f32| frame_traffic((t / FRAME_DT_S) as usize);
-            let plan = traffic::plan(
-                &mut rng,
-                road,
-                &layout.junctions,
-                trajectory.ego_s[0],
-                duration,
-                &traffic_at,
-                FIRST_SIGNAL_ID,
-            );
             let drive = expert::drive(
                 &plan.profile,
                 &plan.world,
                 &DriverStyle::default(),
                 trajectory.ego_s[0],
                 true,
-                frames,
+                trajectory.len(),
             );
             trajectory = trajectory.driven(road, &drive.s);
             agents = expert_agents(
@@ -141,7 +143,8 @@ impl<'c> SequenceRenderer<'c> {
         };
         let traffic_at =
             |t: f32| frame_traffic(times.partition_point(|&x| x <= t).saturating_sub(1));
-        agents.extend(spawn_agents(&mut rng, &ego, &traffic_at, expert.is_some()));
+        let others = spawn_agents(&mut rng, &ego, &traffic_at, expert.is_some());
+        let agents = without_collisions(agents, others);
         let world = World {
             roads: layout.roads,
             statics: Bvh::build(layout.primitives),

@@ -38,6 +38,11 @@ const OVERHEAD_D_M: f32 = -1.0;
 /// resolution, where a real 0.3 m lens at 30 m is about two pixels.
 const LAMP_RADIUS_M: f32 = 0.28;
 const LAMP_SPACING_M: f32 = 0.62;
+/// Walkers start and end on the sidewalk, this far beyond the curb.
+const WALK_FROM_CURB_M: f32 = 0.8;
+/// Offsets from a crossing's centre line of the lanes that walkers keep to
+/// (a walker's width apart, within the stripes).
+const WALK_LANES_M: [f32; 3] = [0.4, 1.0, 1.6];
 
 /// A signal as the sensors see it: a pole on the right sidewalk with a
 /// head at eye height, and a mast arm with a second head over the ego lane.
@@ -58,6 +63,16 @@ pub struct TrafficPlan {
     pub world: ExpertWorld,
     pub signals: Vec<Signal>,
     pub paint: Vec<Paint>,
+}
+
+impl TrafficPlan {
+    /// Arc lengths of the crossings and the signal poles, where the
+    /// scenery leaves room.
+    pub fn keep_clear(&self) -> Vec<f32> {
+        let crossings = self.world.crossings.iter().map(|c| c.s);
+        let lights = self.world.lights.iter().map(|l| l.s + SIGNAL_BEYOND_LINE_M);
+        crossings.chain(lights).collect()
+    }
 }
 
 /// Plans the traffic along `road` for a drive of `duration_s` seconds
@@ -129,6 +144,7 @@ pub fn plan(
 
     // Pedestrians cross at every crossing now and then, more in dense traffic.
     for (c, crossing) in world.crossings.iter().enumerate() {
+        let first_walker = world.walkers.len();
         let signal = world
             .lights
             .iter()
@@ -143,19 +159,37 @@ pub fn plan(
             t += gap * rng.random_range(0.4..1.6f32);
             // At a signalled crossing people walk while the cars have red.
             let start = signal.map_or(t, |l| next_red(&l.cycle, t));
-            let (d0, d1) = (PROFILE.right_edge - 1.2, PROFILE.left_edge + 1.2);
-            let (d0, d1) = if rng.random_bool(0.5) {
-                (d0, d1)
+            let (d0, d1) = (
+                PROFILE.right_edge - WALK_FROM_CURB_M,
+                PROFILE.left_edge + WALK_FROM_CURB_M,
+            );
+            let (d0, d1, side) = if rng.random_bool(0.5) {
+                (d0, d1, 1.0)
             } else {
-                (d1, d0)
+                (d1, d0, -1.0)
             };
-            world.walkers.push(Walker {
+            let mut walker = Walker {
                 crossing: c,
+                along_m: 0.0,
                 t0: start,
                 speed: rng.random_range(1.1..1.6),
                 d0,
                 d1,
+            };
+            // Each direction keeps to its own half of the stripes, and no
+            // one shares a lane with someone still on it: nobody walks into
+            // anybody.
+            let (from, to) = walker.walking();
+            let lane = WALK_LANES_M.iter().find(|&&lane| {
+                world.walkers[first_walker..].iter().all(|w| {
+                    let (w_from, w_to) = w.walking();
+                    w.along_m != side * lane || w_to + 1.0 < from || to + 1.0 < w_from
+                })
             });
+            if let Some(lane) = lane {
+                walker.along_m = side * lane;
+                world.walkers.push(walker);
+            }
         }
     }
     // Vehicles enter the ego lane ahead of the ego and turn off at a

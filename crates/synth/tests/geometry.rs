@@ -1,0 +1,310 @@
+//! The generated world holds together, checked on the test part's drives of
+//! the default dataset (KITTI 09 and 10 slices with junctions and slopes):
+//! no holes in the ground, roads and terrain one smooth surface, every object
+//! resting on it, no two objects inside each other, and pedestrians on the
+//! carriageway only while they cross it.
+
+use fusenav_synth::agents::Motion;
+use fusenav_synth::camera::world_from_ego;
+use fusenav_synth::expert::EGO_FRONT_M;
+use fusenav_synth::geometry::{Shape, V3};
+use fusenav_synth::materials::Material;
+use fusenav_synth::road::Zone;
+use fusenav_synth::{SequenceRenderer, SynthConfig};
+
+/// The default dataset's config at a quarter of the resolution.
+fn config() -> SynthConfig {
+    let mut config = SynthConfig {
+        kitti_odometry: Some(
+            fusenav_kitti::fixtures::kitti_fixtures()
+                .expect("KITTI fixtures")
+                .join("odometry"),
+        ),
+        ..SynthConfig::default()
+    };
+    config.camera.scale = 0.25;
+    config.sequences.retain(|s| s.id == "09" || s.id == "10");
+    assert_eq!(config.sequences.len(), 2);
+    config
+}
+
+fn renderers(config: &SynthConfig) -> Vec<SequenceRenderer<'_>> {
+    config
+        .sequences
+        .iter()
+        .map(|s| SequenceRenderer::new(config, s).unwrap())
+        .collect()
+}
+
+/// An upright box: centre, half extents, heading.
+#[derive(Clone, Copy, Debug)]
+struct UprightBox {
+    id: u32,
+    center: V3,
+    half: V3,
+    yaw: f32,
+}
+
+impl UprightBox {
+    fn corners(&self) -> [(f32, f32); 4] {
+        let (c, s) = (self.yaw.cos(), self.yaw.sin());
+        [(1.0, 1.0), (1.0, -1.0), (-1.0, -1.0), (-1.0, 1.0)].map(|(u, v)| {
+            let (u, v) = (u * self.half.x, v * self.half.y);
+            (self.center.x + c * u - s * v, self.center.y + s * u + c * v)
+        })
+    }
+
+    /// Separating axes in the ground plane, then the height intervals.
+    fn overlaps(&self, other: &UprightBox) -> bool {
+        let axes = |b: &UprightBox| {
+            let (c, s) = (b.yaw.cos(), b.yaw.sin());
+            [(c, s), (-s, c)]
+        };
+        let project = |b: &UprightBox, (ax, ay): (f32, f32)| {
+            let [(c, s), (nc, ns)] = axes(b);
+            let centre = b.center.x * ax + b.center.y * ay;
+            let reach = b.half.x * (c * ax + s * ay).abs() + b.half.y * (nc * ax + ns * ay).abs();
+            (centre - reach, centre + reach)
+        };
+        let apart_on = |axis| {
+            let ((a0, a1), (b0, b1)) = (project(self, axis), project(other, axis));
+            a1 < b0 || b1 < a0
+        };
+        let separated = axes(self).into_iter().chain(axes(other)).any(apart_on);
+        let heights_apart = self.center.z + self.half.z < other.center.z - other.half.z
+            || other.center.z + other.half.z < self.center.z - self.half.z;
+        !(separated || heights_apart)
+    }
+}
+
+/// Every pixel whose ray points below the horizon meets the ground or an
+/// object (the ground used to tear open at junctions, showing sky).
+#[test]
+fn camera_rays_below_the_horizon_meet_something() {
+    let config = config();
+    for renderer in renderers(&config) {
+        let (width, height) = (
+            renderer.camera.size.width as usize,
+            renderer.camera.size.height as usize,
+        );
+        for frame in (0..renderer.len())
+            .step_by(15)
+            .chain([3, 115, 120, 125, 165])
+        {
+            let output = renderer.frame(frame);
+            let (rotation, _) = world_from_ego(renderer.pose(frame));
+            let mut holes = Vec::new();
+            for v in 0..height {
+                for u in 0..width {
+                    let dir = rotation * renderer.camera.ray(u as f32, v as f32).dir.normalize();
+                    if dir.z < -0.03 && !output.render.depth_m[v * width + u].is_finite() {
+                        holes.push((u, v));
+                    }
+                }
+            }
+            assert!(
+                holes.is_empty(),
+                "sequence {} frame {frame}: {} pixels below the horizon see the sky, e.g. {:?}",
+                renderer.sequence.id,
+                holes.len(),
+                &holes[..holes.len().min(5)]
+            );
+        }
+    }
+}
+
+/// Roads and terrain are one surface without steps: within 60 m of the
+/// drive the ground is nowhere steeper than a steep hillside (the steps of
+/// an earlier ground showed as slopes of 280 %), and every road's surface
+/// lies on it (within the 2 m height raster's interpolation).
+#[test]
+fn roads_and_terrain_form_one_smooth_ground() {
+    let config = config();
+    for renderer in renderers(&config) {
+        let roads = &renderer.world.roads;
+        for (i, pose) in renderer
+            .trajectory
+            .velo_poses
+            .iter()
+            .enumerate()
+            .step_by(10)
+        {
+            let p = pose.translation.vector.cast::<f32>();
+            for dx in (-60..=60).step_by(3) {
+                for dy in (-60..=60).step_by(3) {
+                    let (x, y) = (p.x + dx as f32, p.y + dy as f32);
+                    let (_, g) = roads.height(x, y);
+                    let slope = g[0].hypot(g[1]);
+                    assert!(
+                        slope < 0.5,
+                        "sequence {} frame {i}: the ground at ({x:.1}, {y:.1}) is a {:.0} % slope",
+                        renderer.sequence.id,
+                        slope * 100.0
+                    );
+                }
+            }
+        }
+        for (r, road) in roads.roads.iter().enumerate() {
+            for p in &road.points {
+                let (ground, _) = roads.height(p.x, p.y);
+                assert!(
+                    (ground - p.z).abs() < 0.1,
+                    "sequence {}: road {r} runs {:.2} m off the ground at ({:.1}, {:.1})",
+                    renderer.sequence.id,
+                    p.z - ground,
+                    p.x,
+                    p.y
+                );
+            }
+        }
+    }
+}
+
+/// Cars and people stand on the ground under each corner of their boxes,
+/// and no building floats above any part of its footprint.
+#[test]
+fn objects_rest_on_the_ground() {
+    let config = config();
+    for renderer in renderers(&config) {
+        let world = &renderer.world;
+        let ground = |x: f32, y: f32| world.roads.height(x, y).0;
+        let mut boxes: Vec<UprightBox> = world
+            .parked
+            .iter()
+            .map(|p| UprightBox {
+                id: p.id,
+                center: p.center,
+                half: p.size / 2.0,
+                yaw: p.yaw,
+            })
+            .collect();
+        for frame in (0..renderer.len()).step_by(10) {
+            boxes.extend(renderer.scene(frame).agents.iter().map(|a| UprightBox {
+                id: a.id,
+                center: a.center,
+                half: a.size / 2.0,
+                yaw: a.yaw,
+            }));
+        }
+        // Boxes stay level: on a slope one end touches down, the other lifts.
+        for b in &boxes {
+            let bottom = b.center.z - b.half.z;
+            let corners = b.corners().map(|(x, y)| ground(x, y));
+            let lowest = corners.iter().copied().fold(f32::INFINITY, f32::min);
+            let highest = corners.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            let under_centre = ground(b.center.x, b.center.y);
+            assert!(
+                (bottom - under_centre).abs() < 0.05
+                    && (lowest - 0.05..=highest + 0.05).contains(&bottom),
+                "sequence {}: object {} stands at {bottom:.2} m on ground at {lowest:.2}..{highest:.2} m",
+                renderer.sequence.id,
+                b.id
+            );
+        }
+        for prim in world.statics.items() {
+            let (
+                Material::Facade { .. },
+                Shape::Box {
+                    center,
+                    half,
+                    cos_yaw,
+                    sin_yaw,
+                },
+            ) = (&prim.material, &prim.shape)
+            else {
+                continue;
+            };
+            let building = UprightBox {
+                id: prim.object,
+                center: *center,
+                half: *half,
+                yaw: sin_yaw.atan2(*cos_yaw),
+            };
+            for (x, y) in building.corners() {
+                let floating = center.z - half.z - ground(x, y);
+                assert!(
+                    floating < 0.0,
+                    "sequence {}: building {} floats {floating:.2} m above a corner",
+                    renderer.sequence.id,
+                    prim.object
+                );
+            }
+        }
+    }
+}
+
+/// At every tenth of a second of the drives, no two cars or people (parked,
+/// moving, or the ego itself) are inside each other.
+#[test]
+fn no_two_objects_overlap() {
+    let config = config();
+    for renderer in renderers(&config) {
+        let world = &renderer.world;
+        let parked = world.parked.iter().map(|p| UprightBox {
+            id: p.id,
+            center: p.center,
+            half: p.size / 2.0,
+            yaw: p.yaw,
+        });
+        let parked: Vec<_> = parked.collect();
+        for frame in 0..renderer.len() {
+            let scene = renderer.scene(frame);
+            let (rotation, translation) = world_from_ego(renderer.pose(frame));
+            let forward = rotation.column(0).into_owned();
+            let ego_half = V3::new(2.15, 0.9, 0.75);
+            let ego = UprightBox {
+                id: 0,
+                center: translation + forward * (EGO_FRONT_M - ego_half.x)
+                    - V3::new(0.0, 0.0, fusenav_core::nav::SENSOR_HEIGHT_M - ego_half.z),
+                half: ego_half,
+                yaw: forward.y.atan2(forward.x),
+            };
+            let moving = scene.agents.iter().map(|a| UprightBox {
+                id: a.id,
+                center: a.center,
+                // A centimetre of slack: people passing close are not inside each other.
+                half: a.size / 2.0 - V3::new(0.01, 0.01, 0.01),
+                yaw: a.yaw,
+            });
+            let boxes: Vec<_> = parked.iter().copied().chain([ego]).chain(moving).collect();
+            for (i, a) in boxes.iter().enumerate() {
+                for b in &boxes[i + 1..] {
+                    assert!(
+                        !a.overlaps(b),
+                        "sequence {} frame {frame}: objects {} and {} overlap ({a:?}, {b:?})",
+                        renderer.sequence.id,
+                        a.id,
+                        b.id
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// A pedestrian on the driven road's carriageway is one crossing it.
+#[test]
+fn pedestrians_are_on_the_carriageway_only_while_crossing() {
+    let config = config();
+    for renderer in renderers(&config) {
+        let world = &renderer.world;
+        for frame in 0..renderer.len() {
+            for state in renderer.scene(frame).agents {
+                let agent = world.agents.iter().find(|a| a.id == state.id).unwrap();
+                if agent.class != fusenav_kitti::sidecar::ObjectClass::Pedestrian {
+                    continue;
+                }
+                let on_carriageway = world
+                    .roads
+                    .query(state.center.x, state.center.y)
+                    .is_some_and(|q| q.road == 0 && q.zone == Zone::Asphalt);
+                assert!(
+                    !on_carriageway || matches!(agent.motion, Motion::Crossing { .. }),
+                    "sequence {} frame {frame}: pedestrian {} stands in the road",
+                    renderer.sequence.id,
+                    state.id
+                );
+            }
+        }
+    }
+}
