@@ -19,6 +19,11 @@ pub struct SynthArgs {
     /// KITTI odometry root with the real trajectories (poses/, sequences/NN/times.txt).
     #[arg(long)]
     kitti_odometry: Option<PathBuf>,
+    /// Render nothing: lay out every sequence, let the expert drive it, and
+    /// print the samples of each part of the `gt` split and why the expert
+    /// drove as it did in them.
+    #[arg(long)]
+    plan: bool,
 }
 
 /// Reads a generator config (found as [`super::resolve`] finds inputs) and
@@ -94,6 +99,10 @@ pub fn generate(config: &SynthConfig, out: &Path) -> anyhow::Result<fusenav_synt
 
 pub fn run(args: SynthArgs) -> anyhow::Result<()> {
     let config = load_config(&args.config, args.kitti_odometry, false)?;
+    if args.plan {
+        print!("{}", plan(&config)?);
+        return Ok(());
+    }
     let out = &args.out;
     let summary = generate(&config, out)?;
     println!(
@@ -106,4 +115,69 @@ pub fn run(args: SynthArgs) -> anyhow::Result<()> {
         summary.frames_per_second()
     );
     Ok(())
+}
+
+/// How far ahead a sample's speed change is looked for: the 2 s of the
+/// waypoint horizon.
+const SPEED_CHANGE_FRAMES: usize = 20;
+const SPEED_CHANGE_MPS: f32 = 1.0;
+
+/// The expert's reasons over the samples of each part of the `gt` split,
+/// as a Markdown table.
+fn plan(config: &SynthConfig) -> anyhow::Result<String> {
+    use fusenav_kitti::dataset::{Part, Split, WindowConfig};
+    use fusenav_kitti::sidecar::DriveReason;
+    let parts = [Part::Train, Part::Val, Part::Test];
+    // Per part: sequences, samples, samples per reason, samples whose speed
+    // changes by more than 1 m/s within 2 s while a reason other than free
+    // road shapes the drive.
+    let mut tally = [(0usize, 0usize, [0usize; DriveReason::ALL.len()], 0usize); 3];
+    let window = WindowConfig::default();
+    for sequence in &config.sequences {
+        let part = parts
+            .iter()
+            .position(|&p| p != Part::Train && Split::Gt.sequences(p).contains(&sequence.id))
+            .unwrap_or(0);
+        let renderer = fusenav_synth::SequenceRenderer::new(config, sequence)?;
+        let Some(records) = &renderer.expert else {
+            anyhow::bail!(
+                "sequence {}: the replay driver gives no reasons; --plan needs driver = \"expert\"",
+                sequence.id
+            );
+        };
+        let entry = &mut tally[part];
+        entry.0 += 1;
+        for frame in window.valid_frames(records.len()) {
+            let record = &records[frame];
+            entry.1 += 1;
+            let reason = DriveReason::ALL
+                .iter()
+                .position(|&r| r == record.reason)
+                .expect("every reason is listed");
+            entry.2[reason] += 1;
+            let later = &records[(frame + SPEED_CHANGE_FRAMES).min(records.len() - 1)];
+            let caused = records[frame..=(frame + SPEED_CHANGE_FRAMES).min(records.len() - 1)]
+                .iter()
+                .any(|r| r.reason != DriveReason::Free);
+            if caused && (later.speed_mps - record.speed_mps).abs() > SPEED_CHANGE_MPS {
+                entry.3 += 1;
+            }
+        }
+    }
+    let mut table = String::from("| part | sequences | samples |");
+    for reason in DriveReason::ALL {
+        table += &format!(" {} |", reason.name());
+    }
+    table += " speed change > 1 m/s in 2 s |\n|---|---|---|";
+    table += &"---|".repeat(DriveReason::ALL.len() + 1);
+    table += "\n";
+    for (part, (sequences, samples, reasons, changes)) in parts.iter().zip(tally) {
+        let share = |n: usize| 100.0 * n as f64 / samples.max(1) as f64;
+        table += &format!("| {part} | {sequences} | {samples} |");
+        for n in reasons {
+            table += &format!(" {:.1} % |", share(n));
+        }
+        table += &format!(" {:.1} % |\n", share(changes));
+    }
+    Ok(table)
 }

@@ -17,7 +17,9 @@ pub enum Split {
     /// The paper's: train 00-07 and 09-15, val 08, test 16-20. KITTI
     /// publishes ground truth for 00-10 only, so 11-20 cannot be scored.
     Paper,
-    /// Every part with ground truth: train 00-07, val 08, test 09-10.
+    /// Every part with ground truth: train 00-07, val 08, test 09-10; in a
+    /// dataset that has more sequences with poses, numbered from 11 on (the
+    /// generated one; KITTI's own 11-21 have none), training reads those too.
     Gt,
     /// Sequences named part by part, for other datasets:
     /// `split = { custom = { train = ["00"], val = ["01"], test = ["02"] } }`.
@@ -67,6 +69,33 @@ impl Split {
             (Split::Gt, Part::Test) => vec![9, 10],
         };
         ids.iter().map(|i| format!("{i:02}")).collect()
+    }
+}
+
+impl Split {
+    /// The sequences of `part` in the dataset under `root`: those of
+    /// [`sequences`](Self::sequences), and for `gt`'s training part also
+    /// every sequence numbered from 11 on with poses under `root/poses`.
+    pub fn sequences_in(&self, part: Part, root: &Path) -> Result<Vec<String>> {
+        let mut ids = self.sequences(part);
+        if let (Split::Gt, Part::Train) = (self, part) {
+            let poses = root.join("poses");
+            if poses.is_dir() {
+                let entries = std::fs::read_dir(&poses).map_err(|e| KittiError::io(&poses, e))?;
+                let mut extra: Vec<(u32, String)> = entries
+                    .filter_map(|entry| {
+                        let name = entry.ok()?.file_name().into_string().ok()?;
+                        let id = name.strip_suffix(".txt")?.to_string();
+                        let number: u32 = id.parse().ok()?;
+                        (number >= 11 && root.join("sequences").join(&id).is_dir())
+                            .then_some((number, id))
+                    })
+                    .collect();
+                extra.sort();
+                ids.extend(extra.into_iter().map(|(_, id)| id));
+            }
+        }
+        Ok(ids)
     }
 }
 
@@ -170,7 +199,7 @@ impl DatasetIndex {
     /// have ground-truth poses and a calibration, since targets come from them.
     pub fn open(config: &DatasetConfig, part: Part) -> Result<Self> {
         let mut sequences = Vec::new();
-        for id in config.split.sequences(part) {
+        for id in config.split.sequences_in(part, &config.root)? {
             let dir = config.root.join("sequences").join(&id);
             if !dir.is_dir() {
                 return Err(KittiError::layout(
@@ -239,6 +268,29 @@ mod tests {
         );
         assert_eq!(Split::Gt.sequences(Part::Val), ["08"]);
         assert_eq!(Split::Gt.sequences(Part::Test), ["09", "10"]);
+    }
+
+    #[test]
+    fn gt_trains_on_every_later_sequence_with_poses() {
+        let root = tempfile::tempdir().unwrap();
+        std::fs::create_dir_all(root.path().join("poses")).unwrap();
+        for id in ["00", "08", "12", "11", "13", "x1"] {
+            std::fs::write(root.path().join(format!("poses/{id}.txt")), "").unwrap();
+        }
+        for id in ["11", "12", "x1"] {
+            std::fs::create_dir_all(root.path().join("sequences").join(id)).unwrap();
+        }
+        let train = Split::Gt.sequences_in(Part::Train, root.path()).unwrap();
+        assert_eq!(&train[8..], ["11", "12"]);
+        assert_eq!(train.len(), 10);
+        assert_eq!(
+            Split::Gt.sequences_in(Part::Val, root.path()).unwrap(),
+            ["08"]
+        );
+        assert_eq!(
+            Split::Paper.sequences_in(Part::Train, root.path()).unwrap(),
+            Split::Paper.sequences(Part::Train)
+        );
     }
 
     #[test]

@@ -24,7 +24,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let sequences: usize = args.get(2).map_or(Ok(2), |s| s.parse())?;
     let mut config = SynthConfig {
         kitti_odometry: Some(fusenav_kitti::fixtures::kitti_fixtures()?.join("odometry")),
-        ..SynthConfig::default()
+        ..SynthConfig::default_dataset()
     };
     let full = config.clone();
     config.sequences.truncate(sequences);

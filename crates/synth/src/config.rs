@@ -1,7 +1,7 @@
-//! What to generate: [`SynthConfig`], read from TOML (every field has a
-//! default; unknown fields are errors). The default is the default dataset:
-//! sequences 00-10, 200 frames each, slices of the real trajectories chosen
-//! for their turns, every scenario present and changing along sequences.
+//! What to generate: [`SynthConfig`], read from TOML (every field but the
+//! sequences has a default; unknown fields are errors).
+//! [`SynthConfig::default_dataset`] is the default dataset,
+//! `configs/synth_default.toml`.
 
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
@@ -181,132 +181,33 @@ impl SequenceConfig {
     }
 }
 
-fn change(
-    from_frame: usize,
-    light: Light,
-    weather: Weather,
-    severity: u8,
-    traffic: Traffic,
-) -> ScenarioChange {
-    ScenarioChange {
-        from_frame,
-        light,
-        weather,
-        severity,
-        traffic,
-    }
-}
+/// The default dataset's config, `configs/synth_default.toml`.
+const DEFAULT_DATASET: &str = include_str!("../../../configs/synth_default.toml");
 
 impl Default for SynthConfig {
+    /// Every setting at its default, and no sequences.
     fn default() -> Self {
-        use Light::{Day, Dusk, Night};
-        use Traffic::{Dense, Normal};
-        use Weather::{Clear, Fog, Rain, Snow};
-        // (sequence, first frame, scenario changes): slices with turns in them.
-        let plan: [(&str, usize, Vec<ScenarioChange>); 11] = [
-            (
-                "00",
-                3250,
-                vec![
-                    change(0, Day, Clear, 0, Normal),
-                    change(100, Day, Rain, 3, Normal),
-                ],
-            ),
-            (
-                "01",
-                880,
-                vec![
-                    change(0, Dusk, Clear, 0, Normal),
-                    change(120, Night, Clear, 0, Normal),
-                ],
-            ),
-            (
-                "02",
-                380,
-                vec![
-                    change(0, Day, Clear, 0, Dense),
-                    change(140, Day, Fog, 2, Dense),
-                ],
-            ),
-            (
-                "03",
-                50,
-                vec![
-                    change(0, Night, Clear, 0, Normal),
-                    change(100, Night, Rain, 2, Normal),
-                ],
-            ),
-            (
-                "04",
-                30,
-                vec![
-                    change(0, Day, Fog, 3, Normal),
-                    change(120, Day, Fog, 1, Normal),
-                ],
-            ),
-            ("05", 360, vec![change(0, Dusk, Rain, 2, Normal)]),
-            (
-                "06",
-                170,
-                vec![
-                    change(0, Day, Snow, 2, Normal),
-                    change(100, Day, Snow, 4, Normal),
-                ],
-            ),
-            (
-                "07",
-                0,
-                vec![
-                    change(0, Day, Clear, 0, Dense),
-                    change(120, Dusk, Clear, 0, Normal),
-                ],
-            ),
-            (
-                "08",
-                2460,
-                vec![
-                    change(0, Day, Clear, 0, Normal),
-                    change(70, Day, Fog, 3, Normal),
-                    change(140, Night, Clear, 0, Dense),
-                ],
-            ),
-            (
-                "09",
-                930,
-                vec![
-                    change(0, Day, Clear, 0, Normal),
-                    change(100, Night, Clear, 0, Normal),
-                ],
-            ),
-            (
-                "10",
-                710,
-                vec![
-                    change(0, Dusk, Snow, 2, Normal),
-                    change(100, Day, Clear, 0, Dense),
-                ],
-            ),
-        ];
         Self {
             seed: 2012,
             kitti_odometry: None,
             driver: Driver::default(),
             camera: CameraConfig::default(),
             lidar: LidarConfig::default(),
-            sequences: plan
-                .into_iter()
-                .map(|(id, start_frame, scenarios)| SequenceConfig {
-                    id: id.into(),
-                    start_frame,
-                    scenarios,
-                    ..SequenceConfig::default()
-                })
-                .collect(),
+            sequences: Vec::new(),
         }
     }
 }
 
 impl SynthConfig {
+    /// The default dataset (`configs/synth_default.toml`), its KITTI
+    /// trajectories' folder left for the caller to set.
+    pub fn default_dataset() -> Self {
+        let mut config = Self::from_toml(Path::new("configs/synth_default.toml"), DEFAULT_DATASET)
+            .expect("the default dataset's config is valid");
+        config.kitti_odometry = None;
+        config
+    }
+
     /// Parses and checks a TOML config; `path` names it in errors.
     pub fn from_toml(path: &Path, text: &str) -> Result<Self> {
         let config: Self = toml::from_str(text).map_err(|e| SynthError::Config {
@@ -335,6 +236,9 @@ impl SynthConfig {
         }
         if self.lidar.beams == 0 || self.lidar.azimuth_steps == 0 || self.lidar.max_range_m <= 1.0 {
             return Err("lidar needs beams > 0, azimuth_steps > 0 and max_range_m > 1".into());
+        }
+        if self.sequences.is_empty() {
+            return Err("no [[sequence]] to generate".into());
         }
         let mut ids = HashSet::new();
         for s in &self.sequences {
@@ -383,15 +287,13 @@ mod tests {
     }
 
     #[test]
-    fn the_default_config_file_is_the_default() {
-        let path = repo_config("synth_default.toml");
-        let mut config = SynthConfig::read(&path).unwrap();
+    fn the_repository_configs_read() {
+        let config = SynthConfig::read(&repo_config("synth_default.toml")).unwrap();
         assert!(config
             .kitti_odometry
             .as_ref()
             .is_some_and(|p| p.is_relative()));
-        config.kitti_odometry = None;
-        assert_eq!(config, SynthConfig::default());
+        assert_eq!(config.sequences, SynthConfig::default_dataset().sequences);
         let quick = SynthConfig::read(&repo_config("synth_quick.toml")).unwrap();
         assert!(
             quick.total_frames() < 200 && quick.kitti_odometry.is_some_and(|p| p.is_relative())
@@ -416,7 +318,7 @@ mod tests {
 
     #[test]
     fn scenarios_change_at_their_frames() {
-        let config = SynthConfig::default();
+        let config = SynthConfig::default_dataset();
         let s = &config.sequences[0];
         assert_eq!(s.scenario_at(99).weather, Weather::Clear);
         assert_eq!(s.scenario_at(100).weather, Weather::Rain);

@@ -15,7 +15,7 @@ const NEWTON_STEPS: usize = 5;
 /// The march that backs up Newton's method: its first step and its growth
 /// with distance.
 const MARCH_STEP_M: f32 = 0.5;
-const MARCH_GROWTH: f32 = 0.02;
+const MARCH_GROWTH: f32 = 0.05;
 const BISECTIONS: usize = 24;
 /// How close to the ground a ray's hit must come.
 pub const GROUND_TOLERANCE_M: f32 = 0.01;

@@ -20,7 +20,7 @@ fn config() -> SynthConfig {
                 .expect("KITTI fixtures")
                 .join("odometry"),
         ),
-        ..SynthConfig::default()
+        ..SynthConfig::default_dataset()
     };
     config.camera.scale = 0.25;
     config.sequences.retain(|s| s.id == "09" || s.id == "10");
