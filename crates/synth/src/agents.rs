@@ -358,34 +358,84 @@ pub fn spawn_agents(
     agents
 }
 
-/// `candidates` without those that would run into one of `kept` or into a
-/// candidate before them: a faster car catching up with a slower one, two
-/// people meeting on a sidewalk lane, a car through someone on a crossing.
-pub fn without_collisions(mut kept: Vec<Agent>, candidates: Vec<Agent>) -> Vec<Agent> {
+/// A box on the ego road: its centre's arc length and lateral offset, its
+/// extent along and across the road.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RoadBox {
+    pub center: [f32; 2],
+    pub extent: [f32; 2],
+}
+
+impl RoadBox {
+    /// Within half a metre of each other along the road while they overlap
+    /// across it.
+    fn near(&self, other: &RoadBox) -> bool {
+        const MARGIN_M: f32 = 0.5;
+        let (p, q) = (self.center, other.center);
+        let (e, f) = (self.extent, other.extent);
+        (p[0] - q[0]).abs() < (e[0] + f[0]) / 2.0 + MARGIN_M
+            && (p[1] - q[1]).abs() < (e[1] + f[1]) / 2.0
+    }
+}
+
+/// `kept` and those of `candidates` that would run into none of them, no
+/// candidate before them and none of the `standing` boxes: not a faster car
+/// catching up with a slower one, two people meeting on a sidewalk lane, a
+/// car through someone on a crossing or a cyclist through a parked car
+/// that sticks out.
+pub fn without_collisions(
+    mut kept: Vec<Agent>,
+    candidates: Vec<Agent>,
+    standing: &[RoadBox],
+) -> Vec<Agent> {
     for agent in candidates {
-        if !kept.iter().any(|other| agent.runs_into(other)) {
+        let (from, to) = agent.span();
+        let hits_standing = standing.iter().any(|b| {
+            (0..)
+                .map(|k| from + k as f32 * COLLISION_STEP_S)
+                .take_while(|&t| t <= to)
+                .any(|t| agent.road_box(t).is_some_and(|a| a.near(b)))
+        });
+        if !hits_standing && !kept.iter().any(|other| agent.runs_into(other)) {
             kept.push(agent);
         }
     }
     kept
 }
 
+/// The time step at which agents' paths are compared.
+const COLLISION_STEP_S: f32 = 0.25;
+
 impl Agent {
     /// Where along and across the ego road the agent is at `t`, and its
     /// extent along and across it.
-    fn road_box(&self, t: f32) -> Option<([f32; 2], [f32; 2])> {
+    fn road_box(&self, t: f32) -> Option<RoadBox> {
         let (length, width) = (self.size.x, self.size.y);
         match &self.motion {
             Motion::Along { d, samples } => {
                 let (first, last) = (samples.first()?, samples.last()?);
-                (first.0..=last.0)
-                    .contains(&t)
-                    .then(|| ([arc_at(samples, t), *d], [length, width]))
+                (first.0..=last.0).contains(&t).then(|| RoadBox {
+                    center: [arc_at(samples, t), *d],
+                    extent: [length, width],
+                })
             }
             Motion::Crossing { s, .. } => {
-                let (p, _) = self.crossing_offset(t)?;
-                Some(([*s, p], [width, length]))
+                let (d, _) = self.crossing_offset(t)?;
+                Some(RoadBox {
+                    center: [*s, d],
+                    extent: [width, length],
+                })
             }
+        }
+    }
+
+    /// The time span the agent is on the road.
+    fn span(&self) -> (f32, f32) {
+        match &self.motion {
+            Motion::Along { samples, .. } => (samples[0].0, samples[samples.len() - 1].0),
+            Motion::Crossing {
+                d0, d1, t0, speed, ..
+            } => (*t0, t0 + (d1 - d0).abs() / speed),
         }
     }
 
@@ -403,28 +453,17 @@ impl Agent {
             .then(|| (d0 + (d1 - d0).signum() * walked, (d1 - d0).signum()))
     }
 
-    /// Whether the two ever come within half a metre of each other along
-    /// the road while their lanes overlap.
+    /// Whether the two ever come near each other (see [`RoadBox`]).
     fn runs_into(&self, other: &Agent) -> bool {
-        const STEP_S: f32 = 0.25;
-        const MARGIN_M: f32 = 0.5;
-        let span = |a: &Agent| match &a.motion {
-            Motion::Along { samples, .. } => (samples[0].0, samples[samples.len() - 1].0),
-            Motion::Crossing {
-                d0, d1, t0, speed, ..
-            } => (*t0, t0 + (d1 - d0).abs() / speed),
-        };
-        let ((a0, a1), (b0, b1)) = (span(self), span(other));
-        let (from, to) = (a0.max(b0), a1.min(b1));
+        let ((a0, a1), (b0, b1)) = (self.span(), other.span());
         (0..)
-            .map(|k| from + k as f32 * STEP_S)
-            .take_while(|&t| t <= to)
+            .map(|k| a0.max(b0) + k as f32 * COLLISION_STEP_S)
+            .take_while(|&t| t <= a1.min(b1))
             .any(|t| {
-                let (Some((p, e)), Some((q, f))) = (self.road_box(t), other.road_box(t)) else {
+                let (Some(a), Some(b)) = (self.road_box(t), other.road_box(t)) else {
                     return false;
                 };
-                (p[0] - q[0]).abs() < (e[0] + f[0]) / 2.0 + MARGIN_M
-                    && (p[1] - q[1]).abs() < (e[1] + f[1]) / 2.0
+                a.near(&b)
             })
     }
 }

@@ -4,8 +4,9 @@
 //! (a speed limit per stretch, at most [`DriverStyle::lateral_accel`] in
 //! curves), from the vehicles ahead (the intelligent driver model, IDM),
 //! from traffic lights (it stops at the stop line for red, and for amber
-//! it can stop for) and from pedestrians on crossings (it yields), with
-//! bounded acceleration and jerk. The vehicles ahead drive by the same
+//! it can stop for), from pedestrians on crossings (it yields) and from
+//! parked cars that stick out into its lane (it creeps past), with bounded
+//! acceleration and jerk. The vehicles ahead drive by the same
 //! rules, so they queue at red lights and move off on green.
 //!
 //! Everything here is one-dimensional, along the ego road's arc length `s`;
@@ -44,6 +45,21 @@ pub struct SpeedProfile {
     limit: Vec<f32>,
     /// The speed allowed, curves and braking ahead included.
     allowed: Vec<f32>,
+    /// The same without the obstacles.
+    unobstructed: Vec<f32>,
+}
+
+/// Lowers `speeds` (one every `step_m`) to what the driver can brake to
+/// from each at its planned deceleration, so that it slows before a curve
+/// or an obstacle, not at it.
+fn brake_ahead(speeds: &mut [f32], step_m: f32, style: &DriverStyle) {
+    // Planned below the comfortable deceleration: IDM lags a falling
+    // desired speed.
+    let planned_decel = 0.7 * style.comfort_decel;
+    for i in (0..speeds.len().saturating_sub(1)).rev() {
+        let reachable = (speeds[i + 1].powi(2) + 2.0 * planned_decel * step_m).sqrt();
+        speeds[i] = speeds[i].min(reachable);
+    }
 }
 
 impl SpeedProfile {
@@ -61,18 +77,37 @@ impl SpeedProfile {
         let mut allowed: Vec<f32> = (0..n)
             .map(|i| limits[i].min((style.lateral_accel / curvature(i).max(1e-6)).sqrt()))
             .collect();
-        // Planned below the comfortable deceleration: IDM lags a falling
-        // desired speed.
-        let planned_decel = 0.7 * style.comfort_decel;
-        for i in (0..n.saturating_sub(1)).rev() {
-            let reachable = (allowed[i + 1].powi(2) + 2.0 * planned_decel * step_m).sqrt();
-            allowed[i] = allowed[i].min(reachable);
-        }
+        brake_ahead(&mut allowed, step_m, style);
         Self {
             step_m,
             limit: limits.to_vec(),
+            unobstructed: allowed.clone(),
             allowed,
         }
+    }
+
+    /// The same road with obstacles that narrow the lane: each a stretch of
+    /// arc lengths the driver passes at no more than `passing_speed`.
+    pub fn with_obstacles(
+        mut self,
+        stretches: &[(f32, f32)],
+        passing_speed: f32,
+        style: &DriverStyle,
+    ) -> Self {
+        for (i, speed) in self.allowed.iter_mut().enumerate() {
+            let s = i as f32 * self.step_m;
+            if stretches.iter().any(|&(from, to)| (from..=to).contains(&s)) {
+                *speed = speed.min(passing_speed);
+            }
+        }
+        brake_ahead(&mut self.allowed, self.step_m, style);
+        self
+    }
+
+    /// Whether an obstacle, not the road, sets the speed allowed at `s`.
+    pub fn obstructed(&self, s: f32) -> bool {
+        let i = self.index(s);
+        self.allowed[i] < self.unobstructed[i] - 0.5
     }
 
     fn index(&self, s: f32) -> usize {
@@ -440,6 +475,7 @@ fn record(view: &View, ego: &Mover, active: &[(usize, Mover)], t: f32) -> Expert
     let reason = match obstacle {
         // The obstacle brakes the ego, or holds it.
         Some(o) if interaction > 0.15 || (ego.v < 0.5 && o.gap_m < 15.0) => o.reason,
+        _ if profile.obstructed(ego.s) => DriveReason::Obstacle,
         _ if road_speed < profile.limit(ego.s) - 0.5 => DriveReason::Curve,
         _ => DriveReason::Free,
     };
@@ -663,5 +699,42 @@ mod tests {
             .collect();
         assert!(!stopped.is_empty());
         assert!(stopped.iter().all(|(_, &s)| s + EGO_FRONT_M < 300.0));
+    }
+
+    /// A car sticking out into the lane: the expert slows before it, creeps
+    /// past at the passing speed, says why, and speeds up again after.
+    #[test]
+    fn it_creeps_past_an_obstacle_and_says_why() {
+        let style = DriverStyle::default();
+        let profile = straight(800.0, 12.0).with_obstacles(&[(300.0, 310.0)], 3.0, &style);
+        let drive = drive(&profile, &ExpertWorld::default(), &style, 0.0, true, 600);
+        let v = speeds(&drive);
+        let passing: Vec<f32> = drive
+            .s
+            .iter()
+            .zip(&v)
+            .filter(|(&s, _)| (300.0..=310.0).contains(&s))
+            .map(|(_, &v)| v)
+            .collect();
+        // At the passing speed beside it; speeding up as its end comes into
+        // the anticipation's reach.
+        let crawling = passing.iter().filter(|&&v| v < 3.1).count();
+        assert!(
+            passing.iter().all(|&v| v < 4.0) && crawling * 3 > passing.len() * 2,
+            "{passing:?}"
+        );
+        let before = drive.s.iter().position(|&s| s > 270.0).unwrap();
+        assert!(
+            v[before] < 11.0,
+            "already slowing 50 m before: {}",
+            v[before]
+        );
+        assert!(drive.records[before..]
+            .iter()
+            .zip(&drive.s[before..])
+            .take_while(|(_, &s)| s < 300.0)
+            .any(|(r, _)| r.reason == DriveReason::Obstacle));
+        let after = drive.s.iter().position(|&s| s > 450.0).unwrap();
+        assert!(v[after] > 11.0 && drive.records[after].reason == DriveReason::Free);
     }
 }

@@ -18,6 +18,10 @@ const TURN_WINDOW_M: f32 = 16.0;
 const SIDE_ROAD_M: f32 = 60.0;
 const LAMP_SPACING_M: f32 = 32.0;
 const PARKING_SLOT_M: f32 = 6.2;
+/// Where a parked car that sticks out into the lane stands: half in the
+/// parking lane, nose turned towards the traffic as if pulling out.
+pub const OBSTACLE_D_M: f32 = PROFILE.parking_line - 0.55;
+pub const OBSTACLE_TURN_RAD: f32 = 0.15;
 /// How far from a place kept clear parked cars and lamps stay.
 const KEEP_CLEAR_PARKING_M: f32 = 8.0;
 const KEEP_CLEAR_LAMP_M: f32 = 2.5;
@@ -383,13 +387,53 @@ impl Builder<'_> {
         }
     }
 
-    fn parked_cars(&mut self, junctions: &[f32]) -> Vec<ParkedCar> {
-        let mut parked = Vec::new();
-        let road = &self.roads.roads[0];
+    /// A parked car centred at arc length `s`, offset `d` on the driven
+    /// road, turned `turn` from the road's heading, unless it would stand on
+    /// another road or on something placed before.
+    fn park(&mut self, s: f32, d: f32, turn: f32) -> Option<ParkedCar> {
+        let (p, yaw) = self.roads.roads[0].offset_point(s, d);
+        let yaw = yaw + turn;
+        let footprint = Footprint {
+            x: p.x,
+            y: p.y,
+            half: [CAR_SIZE.x / 2.0, CAR_SIZE.y / 2.0],
+            yaw,
+        };
+        let on_other_road = footprint.samples().any(|(x, y)| {
+            self.roads
+                .query_excluding(x, y, Some(0))
+                .is_some_and(|q| q.zone == Zone::Asphalt)
+        });
+        if on_other_road || self.footprints.iter().any(|f| f.overlaps(&footprint)) {
+            return None;
+        }
+        self.footprints.push(footprint);
+        let id = self.id();
+        let center = V3::new(p.x, p.y, self.ground(p.x, p.y) + CAR_SIZE.z / 2.0);
+        let colour = CAR_COLOURS[self.rng.random_range(0..CAR_COLOURS.len())];
+        self.primitives
+            .extend(car_primitives(id, center, CAR_SIZE, yaw, colour));
+        Some(ParkedCar {
+            id,
+            center,
+            size: CAR_SIZE,
+            yaw,
+        })
+    }
+
+    /// The parked cars along the driven road: those that stick out into
+    /// the lane at `obstacles` (arc lengths), then runs of them in the
+    /// parking lane away from junctions and places kept clear.
+    fn parked_cars(&mut self, junctions: &[f32], obstacles: &[f32]) -> Vec<ParkedCar> {
+        let mut parked: Vec<ParkedCar> = obstacles
+            .iter()
+            .filter_map(|&s| self.park(s, OBSTACLE_D_M, OBSTACLE_TURN_RAD))
+            .collect();
+        let length = self.roads.roads[0].length();
         let d = (PROFILE.right_edge + PROFILE.parking_line) / 2.0;
         let mut s = 0.0;
         let mut occupied = false;
-        while s < road.length() {
+        while s < length {
             s += PARKING_SLOT_M;
             // Parked cars come in runs: keep the last slot's state most of the time.
             if self.rng.random_bool(0.3) {
@@ -401,35 +445,8 @@ impl Builder<'_> {
             {
                 continue;
             }
-            let (p, yaw) = road.offset_point(s, d);
-            let half = [CAR_SIZE.x / 2.0, CAR_SIZE.y / 2.0];
-            let footprint = Footprint {
-                x: p.x,
-                y: p.y,
-                half,
-                yaw,
-            };
-            let on_other_road = footprint.samples().any(|(x, y)| {
-                self.roads
-                    .query_excluding(x, y, Some(0))
-                    .is_some_and(|q| q.zone == Zone::Asphalt)
-            });
-            if on_other_road || self.footprints.iter().any(|f| f.overlaps(&footprint)) {
-                continue;
-            }
-            self.footprints.push(footprint);
-            let id = self.id();
-            let yaw = yaw + self.rng.random_range(-0.04..0.04f32);
-            let center = V3::new(p.x, p.y, self.ground(p.x, p.y) + CAR_SIZE.z / 2.0);
-            let colour = CAR_COLOURS[self.rng.random_range(0..CAR_COLOURS.len())];
-            self.primitives
-                .extend(car_primitives(id, center, CAR_SIZE, yaw, colour));
-            parked.push(ParkedCar {
-                id,
-                center,
-                size: CAR_SIZE,
-                yaw,
-            });
+            let turn = self.rng.random_range(-0.04..0.04f32);
+            parked.extend(self.park(s, d, turn));
         }
         parked
     }
@@ -487,8 +504,14 @@ impl Streets {
 
 /// Lays the world out along `streets`. `keep_clear` are arc lengths along
 /// the driven road (crossings, signal poles) where nothing may park and no
-/// lamp or sign may stand.
-pub fn lay_out(streets: Streets, keep_clear: &[f32], rng: &mut dyn RngCore) -> Layout {
+/// lamp or sign may stand; at `obstacles` a parked car sticks out into the
+/// lane.
+pub fn lay_out(
+    streets: Streets,
+    keep_clear: &[f32],
+    obstacles: &[f32],
+    rng: &mut dyn RngCore,
+) -> Layout {
     let mut roads = vec![streets.ego];
     roads.extend(streets.side_roads);
     let network = RoadNetwork::new(roads);
@@ -505,7 +528,7 @@ pub fn lay_out(streets: Streets, keep_clear: &[f32], rng: &mut dyn RngCore) -> L
         builder.curbs_along(road);
     }
     let lamps = builder.lamps_along(0);
-    let parked = builder.parked_cars(&streets.junctions);
+    let parked = builder.parked_cars(&streets.junctions, obstacles);
     for road in 0..road_count {
         for side in [-1.0, 1.0] {
             builder.buildings_along(road, side);
@@ -559,7 +582,7 @@ mod tests {
             .map(|i| V3::new(i as f32 * 2.0, (i as f32 * 0.02).sin() * 20.0, 0.0))
             .collect();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-        let layout = lay_out(Streets::new(&line), &[], &mut rng);
+        let layout = lay_out(Streets::new(&line), &[], &[], &mut rng);
         assert!(layout.primitives.len() > 100);
         for p in &layout.primitives {
             if matches!(p.material, Material::Facade { .. } | Material::Bark) {

@@ -7,7 +7,9 @@ use fusenav_kitti::{Calibration, Scan};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::agents::{expert_agents, spawn_agents, without_collisions, EgoTimeline, FIRST_AGENT_ID};
+use crate::agents::{
+    expert_agents, spawn_agents, without_collisions, EgoTimeline, RoadBox, CAR_SIZE, FIRST_AGENT_ID,
+};
 use crate::bev::{bev_grid, object_boxes};
 use crate::bvh::Bvh;
 use crate::calib::{kitti_calibration, scaled_size};
@@ -15,7 +17,7 @@ use crate::camera::{render, world_from_ego, CameraModel, Render};
 use crate::config::{Driver, SequenceConfig, SynthConfig, TrajectorySource};
 use crate::error::{Result, SynthError};
 use crate::expert::{self, DriverStyle, FRAME_DT_S};
-use crate::layout::{lay_out, Streets};
+use crate::layout::{lay_out, Streets, OBSTACLE_D_M, OBSTACLE_TURN_RAD};
 use crate::lidar::scan;
 use crate::light::{EgoAxes, Environment};
 use crate::noise::hash;
@@ -108,7 +110,8 @@ impl<'c> SequenceRenderer<'c> {
             )
         });
         let keep_clear = plan.as_ref().map_or_else(Vec::new, TrafficPlan::keep_clear);
-        let mut layout = lay_out(streets, &keep_clear, &mut rng);
+        let obstacles = plan.as_ref().map_or_else(Vec::new, |p| p.obstacles.clone());
+        let mut layout = lay_out(streets, &keep_clear, &obstacles, &mut rng);
         let mut signals = Vec::new();
         let mut expert = None;
         let mut agents = Vec::new();
@@ -144,7 +147,19 @@ impl<'c> SequenceRenderer<'c> {
         let traffic_at =
             |t: f32| frame_traffic(times.partition_point(|&x| x <= t).saturating_sub(1));
         let others = spawn_agents(&mut rng, &ego, &traffic_at, expert.is_some());
-        let agents = without_collisions(agents, others);
+        // The parked cars that stick out into the lane, as boxes on the road.
+        let (sin, cos) = OBSTACLE_TURN_RAD.sin_cos();
+        let standing: Vec<RoadBox> = obstacles
+            .iter()
+            .map(|&s| RoadBox {
+                center: [s, OBSTACLE_D_M],
+                extent: [
+                    CAR_SIZE.x * cos + CAR_SIZE.y * sin,
+                    CAR_SIZE.y * cos + CAR_SIZE.x * sin,
+                ],
+            })
+            .collect();
+        let agents = without_collisions(agents, others, &standing);
         let world = World {
             roads: layout.roads,
             statics: Bvh::build(layout.primitives),

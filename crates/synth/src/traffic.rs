@@ -38,6 +38,13 @@ const OVERHEAD_D_M: f32 = -1.0;
 /// resolution, where a real 0.3 m lens at 30 m is about two pixels.
 const LAMP_RADIUS_M: f32 = 0.28;
 const LAMP_SPACING_M: f32 = 0.62;
+/// Parked cars that stick out into the lane are this far apart, at least
+/// and at most; the ego passes them at a crawl while any part of it is
+/// beside one (its arc length from this far before the car's centre to
+/// this far after).
+const OBSTACLE_SPACING_M: (f32, f32) = (150.0, 350.0);
+const OBSTACLE_PASSING_MPS: f32 = 3.0;
+const OBSTACLE_REACH_M: (f32, f32) = (6.0, 5.0);
 /// Walkers start and end on the sidewalk, this far beyond the curb.
 const WALK_FROM_CURB_M: f32 = 0.8;
 /// Offsets from a crossing's centre line of the lanes that walkers keep to
@@ -60,6 +67,8 @@ pub struct Signal {
 
 pub struct TrafficPlan {
     pub profile: SpeedProfile,
+    /// Arc lengths of the parked cars that stick out into the ego lane.
+    pub obstacles: Vec<f32>,
     pub world: ExpertWorld,
     pub signals: Vec<Signal>,
     pub paint: Vec<Paint>,
@@ -107,7 +116,8 @@ pub fn plan(
         }
         limits.push(limit);
     }
-    let profile = SpeedProfile::new(PROFILE_STEP_M, &headings, &limits, &DriverStyle::default());
+    let style = DriverStyle::default();
+    let profile = SpeedProfile::new(PROFILE_STEP_M, &headings, &limits, &style);
 
     let mut world = ExpertWorld::default();
     let mut paint = Vec::new();
@@ -141,6 +151,24 @@ pub fn plan(
         s += rng.random_range(CROSSING_SPACING_M.0..CROSSING_SPACING_M.1);
     }
     world.lights.sort_by(|a, b| a.s.total_cmp(&b.s));
+    // Now and then a parked car sticks out into the lane, away from
+    // junctions, crossings and stop lines.
+    let mut obstacles = Vec::new();
+    let mut s = s0 + rng.random_range(30.0..OBSTACLE_SPACING_M.1);
+    while s < length - 30.0 {
+        let clear = junctions.iter().all(|j| (j - s).abs() > 30.0)
+            && world.crossings.iter().all(|c| (c.s - s).abs() > 20.0)
+            && world.lights.iter().all(|l| (l.s - s).abs() > 20.0);
+        if clear && rng.random_bool(0.6) {
+            obstacles.push(s);
+        }
+        s += rng.random_range(OBSTACLE_SPACING_M.0..OBSTACLE_SPACING_M.1);
+    }
+    let stretches: Vec<(f32, f32)> = obstacles
+        .iter()
+        .map(|&s| (s - OBSTACLE_REACH_M.0, s + OBSTACLE_REACH_M.1))
+        .collect();
+    let profile = profile.with_obstacles(&stretches, OBSTACLE_PASSING_MPS, &style);
 
     // Pedestrians cross at every crossing now and then, more in dense traffic.
     for (c, crossing) in world.crossings.iter().enumerate() {
@@ -236,6 +264,7 @@ pub fn plan(
         .collect();
     TrafficPlan {
         profile,
+        obstacles,
         world,
         signals,
         paint,
