@@ -12,6 +12,9 @@ use crate::materials::{Material, Rgb};
 use crate::objects::{AgentState, Primitive};
 use crate::road::{RoadNetwork, PROFILE};
 
+/// Someone about to cross waits at the curb this long first, in sight: the
+/// expert yields to those about to step out (`expert::Walker::in_the_way`).
+const CURB_WAIT_S: f32 = 6.0;
 /// Agents get ids from here on; static scenery ids stay below.
 pub const FIRST_AGENT_ID: u32 = 1_000_000;
 const EGO_ROAD: usize = 0;
@@ -435,11 +438,12 @@ impl Agent {
             Motion::Along { samples, .. } => (samples[0].0, samples[samples.len() - 1].0),
             Motion::Crossing {
                 d0, d1, t0, speed, ..
-            } => (*t0, t0 + (d1 - d0).abs() / speed),
+            } => (t0 - CURB_WAIT_S, t0 + (d1 - d0).abs() / speed),
         }
     }
 
-    /// Lateral offset and direction of a crossing agent at `t`.
+    /// Lateral offset and direction of a crossing agent at `t`, from the
+    /// time it waits at the curb to the time it reaches the other side.
     fn crossing_offset(&self, t: f32) -> Option<(f32, f32)> {
         let Motion::Crossing {
             d0, d1, t0, speed, ..
@@ -448,9 +452,13 @@ impl Agent {
             return None;
         };
         let walked = (t - t0) * speed;
-        (0.0..=(d1 - d0).abs())
-            .contains(&walked)
-            .then(|| (d0 + (d1 - d0).signum() * walked, (d1 - d0).signum()))
+        let waiting = (t0 - CURB_WAIT_S..t0).contains(&t);
+        (waiting || (0.0..=(d1 - d0).abs()).contains(&walked)).then(|| {
+            (
+                d0 + (d1 - d0).signum() * walked.max(0.0),
+                (d1 - d0).signum(),
+            )
+        })
     }
 
     /// Whether the two ever come near each other (see [`RoadBox`]).
