@@ -86,7 +86,9 @@ fn resumed_run_matches_an_uninterrupted_one() {
             y.val_loss
         );
     }
-    assert!(a[1].train_loss < a[0].train_loss, "the loss falls: {a:?}");
+    // Learning happens: the loss on the fixed validation samples falls (the
+    // training loss, over 4 steps of shuffled batches, is too noisy to say).
+    assert!(a[1].val_loss < a[0].val_loss, "the loss falls: {a:?}");
     // The best checkpoint loads back as a network.
     let network = Network::load(&whole.join("checkpoints/best"), &Device::flex()).unwrap();
     assert_eq!(network.name(), "full");
