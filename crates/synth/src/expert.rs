@@ -724,11 +724,7 @@ mod tests {
             "{passing:?}"
         );
         let before = drive.s.iter().position(|&s| s > 270.0).unwrap();
-        assert!(
-            v[before] < 11.0,
-            "already slowing 50 m before: {}",
-            v[before]
-        );
+        assert!(v[before] < 11.0, "not slowing 30 m before: {}", v[before]);
         assert!(drive.records[before..]
             .iter()
             .zip(&drive.s[before..])

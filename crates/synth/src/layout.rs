@@ -5,7 +5,7 @@
 
 use rand::{Rng, RngCore};
 
-use crate::agents::{car_primitives, CAR_COLOURS, CAR_SIZE};
+use crate::agents::{car_primitives, RoadBox, CAR_COLOURS, CAR_SIZE};
 use crate::geometry::{Shape, V3};
 use crate::materials::{Material, Rgb, BURIED_M};
 use crate::objects::Primitive;
@@ -20,8 +20,21 @@ const LAMP_SPACING_M: f32 = 32.0;
 const PARKING_SLOT_M: f32 = 6.2;
 /// Where a parked car that sticks out into the lane stands: half in the
 /// parking lane, nose turned towards the traffic as if pulling out.
-pub const OBSTACLE_D_M: f32 = PROFILE.parking_line - 0.55;
-pub const OBSTACLE_TURN_RAD: f32 = 0.15;
+const OBSTACLE_D_M: f32 = PROFILE.parking_line - 0.55;
+const OBSTACLE_TURN_RAD: f32 = 0.15;
+
+/// The road box of the parked car that sticks out into the lane at arc
+/// length `s`.
+pub fn obstacle_box(s: f32) -> RoadBox {
+    let (sin, cos) = OBSTACLE_TURN_RAD.sin_cos();
+    RoadBox {
+        center: [s, OBSTACLE_D_M],
+        extent: [
+            CAR_SIZE.x * cos + CAR_SIZE.y * sin,
+            CAR_SIZE.y * cos + CAR_SIZE.x * sin,
+        ],
+    }
+}
 /// How far from a place kept clear parked cars and lamps stay.
 const KEEP_CLEAR_PARKING_M: f32 = 8.0;
 const KEEP_CLEAR_LAMP_M: f32 = 2.5;

@@ -7,9 +7,7 @@ use fusenav_kitti::{Calibration, Scan};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::agents::{
-    expert_agents, spawn_agents, without_collisions, EgoTimeline, RoadBox, CAR_SIZE, FIRST_AGENT_ID,
-};
+use crate::agents::{expert_agents, spawn_agents, without_collisions, EgoTimeline, FIRST_AGENT_ID};
 use crate::bev::{bev_grid, object_boxes};
 use crate::bvh::Bvh;
 use crate::calib::{kitti_calibration, scaled_size};
@@ -17,7 +15,7 @@ use crate::camera::{render, world_from_ego, CameraModel, Render};
 use crate::config::{Driver, SequenceConfig, SynthConfig, TrajectorySource};
 use crate::error::{Result, SynthError};
 use crate::expert::{self, DriverStyle, FRAME_DT_S};
-use crate::layout::{lay_out, Streets, OBSTACLE_D_M, OBSTACLE_TURN_RAD};
+use crate::layout::{lay_out, obstacle_box, Streets};
 use crate::lidar::scan;
 use crate::light::{EgoAxes, Environment};
 use crate::noise::hash;
@@ -147,18 +145,7 @@ impl<'c> SequenceRenderer<'c> {
         let traffic_at =
             |t: f32| frame_traffic(times.partition_point(|&x| x <= t).saturating_sub(1));
         let others = spawn_agents(&mut rng, &ego, &traffic_at, expert.is_some());
-        // The parked cars that stick out into the lane, as boxes on the road.
-        let (sin, cos) = OBSTACLE_TURN_RAD.sin_cos();
-        let standing: Vec<RoadBox> = obstacles
-            .iter()
-            .map(|&s| RoadBox {
-                center: [s, OBSTACLE_D_M],
-                extent: [
-                    CAR_SIZE.x * cos + CAR_SIZE.y * sin,
-                    CAR_SIZE.y * cos + CAR_SIZE.x * sin,
-                ],
-            })
-            .collect();
+        let standing: Vec<_> = obstacles.iter().map(|&s| obstacle_box(s)).collect();
         let agents = without_collisions(agents, others, &standing);
         let world = World {
             roads: layout.roads,

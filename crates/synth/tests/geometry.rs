@@ -9,7 +9,9 @@ use fusenav_synth::camera::world_from_ego;
 use fusenav_synth::expert::EGO_FRONT_M;
 use fusenav_synth::geometry::{Shape, V3};
 use fusenav_synth::materials::Material;
+use fusenav_synth::objects::AgentState;
 use fusenav_synth::road::Zone;
+use fusenav_synth::scene::ParkedCar;
 use fusenav_synth::{SequenceRenderer, SynthConfig};
 
 /// The default dataset's config at a quarter of the resolution.
@@ -46,6 +48,24 @@ struct UprightBox {
 }
 
 impl UprightBox {
+    fn parked(p: &ParkedCar) -> Self {
+        Self {
+            id: p.id,
+            center: p.center,
+            half: p.size / 2.0,
+            yaw: p.yaw,
+        }
+    }
+
+    fn agent(a: &AgentState) -> Self {
+        Self {
+            id: a.id,
+            center: a.center,
+            half: a.size / 2.0,
+            yaw: a.yaw,
+        }
+    }
+
     fn corners(&self) -> [(f32, f32); 4] {
         let (c, s) = (self.yaw.cos(), self.yaw.sin());
         [(1.0, 1.0), (1.0, -1.0), (-1.0, -1.0), (-1.0, 1.0)].map(|(u, v)| {
@@ -168,23 +188,9 @@ fn objects_rest_on_the_ground() {
     for renderer in renderers(&config) {
         let world = &renderer.world;
         let ground = |x: f32, y: f32| world.roads.height(x, y).0;
-        let mut boxes: Vec<UprightBox> = world
-            .parked
-            .iter()
-            .map(|p| UprightBox {
-                id: p.id,
-                center: p.center,
-                half: p.size / 2.0,
-                yaw: p.yaw,
-            })
-            .collect();
+        let mut boxes: Vec<UprightBox> = world.parked.iter().map(UprightBox::parked).collect();
         for frame in (0..renderer.len()).step_by(10) {
-            boxes.extend(renderer.scene(frame).agents.iter().map(|a| UprightBox {
-                id: a.id,
-                center: a.center,
-                half: a.size / 2.0,
-                yaw: a.yaw,
-            }));
+            boxes.extend(renderer.scene(frame).agents.iter().map(UprightBox::agent));
         }
         // Boxes stay level: on a slope one end touches down, the other lifts.
         for b in &boxes {
@@ -240,13 +246,7 @@ fn no_two_objects_overlap() {
     let config = config();
     for renderer in renderers(&config) {
         let world = &renderer.world;
-        let parked = world.parked.iter().map(|p| UprightBox {
-            id: p.id,
-            center: p.center,
-            half: p.size / 2.0,
-            yaw: p.yaw,
-        });
-        let parked: Vec<_> = parked.collect();
+        let parked: Vec<_> = world.parked.iter().map(UprightBox::parked).collect();
         for frame in 0..renderer.len() {
             let scene = renderer.scene(frame);
             let (rotation, translation) = world_from_ego(renderer.pose(frame));
@@ -259,12 +259,10 @@ fn no_two_objects_overlap() {
                 half: ego_half,
                 yaw: forward.y.atan2(forward.x),
             };
+            // A centimetre of slack: people passing close are not inside each other.
             let moving = scene.agents.iter().map(|a| UprightBox {
-                id: a.id,
-                center: a.center,
-                // A centimetre of slack: people passing close are not inside each other.
                 half: a.size / 2.0 - V3::new(0.01, 0.01, 0.01),
-                yaw: a.yaw,
+                ..UprightBox::agent(a)
             });
             let boxes: Vec<_> = parked.iter().copied().chain([ego]).chain(moving).collect();
             for (i, a) in boxes.iter().enumerate() {
