@@ -13,6 +13,18 @@ mod commands;
 static ALLOCATOR: fusenav_model::summary::CountingAllocator<mimalloc::MiMalloc> =
     fusenav_model::summary::CountingAllocator::new(mimalloc::MiMalloc);
 
+/// Keeps memory that mimalloc freed mapped instead of returning it to the
+/// system after its purge delay. A training step frees and reallocates
+/// hundreds of MB of activations: returned pages come back as page faults
+/// that the kernel zeroes, a fifth of the step's time (bench/README.md).
+fn keep_freed_memory() {
+    // `mi_option_purge_delay` in mimalloc.h (v2 and v3), which the crate
+    // does not name; -1 turns purging off.
+    const PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
+    // SAFETY: sets a process-wide option; mimalloc allows it at any time.
+    unsafe { libmimalloc_sys::mi_option_set(PURGE_DELAY, -1) };
+}
+
 #[derive(Parser, Debug)]
 #[command(
     name = "fusenav",
@@ -56,7 +68,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Demo(args) => commands::demo::run(args),
         Command::Inspect(args) => commands::inspect::run(args),
         Command::Synth(args) => commands::synth::run(args),
-        Command::Train(args) => commands::train::run(args),
+        Command::Train(args) => {
+            keep_freed_memory();
+            commands::train::run(args)
+        }
         Command::Curves(args) => commands::curves::run(args),
         Command::Eval(args) => commands::eval::run(args),
         Command::Model(args) => commands::model::run(args),

@@ -15,6 +15,7 @@ use nalgebra::{Matrix3, Matrix4, Vector3};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::corrupt::{Corruption, SEVERITIES};
 use crate::sample::SampleData;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -40,6 +41,14 @@ pub struct AugmentConfig {
     /// the network also learns to drive where registration fails or a scan
     /// is missing. Applied by the trainer, which computes the prior.
     pub prior_dropout_prob: f64,
+    /// The share of samples trained under a corruption of the suite
+    /// (docs/corruptions.md), drawn with a severity of 1..=5 and applied to
+    /// every frame of the window, as a real fog lasts; the temporal
+    /// corruptions, which read other frames, are not drawn.
+    pub corruption_prob: f64,
+    /// Corruptions never drawn in training, so that evaluation shows how the
+    /// reliability weighting meets degradations it never saw.
+    pub held_out_corruptions: Vec<Corruption>,
 }
 
 impl Default for AugmentConfig {
@@ -58,6 +67,13 @@ impl Default for AugmentConfig {
             dropout_prob: 0.5,
             max_dropout: 0.2,
             prior_dropout_prob: 0.1,
+            corruption_prob: 0.3,
+            held_out_corruptions: vec![
+                Corruption::CameraSnow,
+                Corruption::MotionBlur,
+                Corruption::LidarSnow,
+                Corruption::Crosstalk,
+            ],
         }
     }
 }
@@ -73,6 +89,7 @@ impl AugmentConfig {
             jitter_prob: 0.0,
             dropout_prob: 0.0,
             prior_dropout_prob: 0.0,
+            corruption_prob: 0.0,
             ..Self::default()
         }
     }
@@ -125,6 +142,26 @@ pub fn augment(sample: &mut SampleData, config: &AugmentConfig, rng: &mut impl R
             scan.points.retain(|_| rng.random_bool(keep));
         }
     }
+}
+
+/// Corrupts the whole window with the probability of the config, a
+/// corruption and severity drawn among those trained on; returns the known
+/// health of (camera, LiDAR), the reliability scores' target.
+pub fn corrupt(sample: &mut SampleData, config: &AugmentConfig, rng: &mut impl Rng) -> [f32; 2] {
+    let trained: Vec<Corruption> = Corruption::ALL
+        .iter()
+        .copied()
+        .filter(|c| c.acts_on_frames() && !config.held_out_corruptions.contains(c))
+        .collect();
+    if trained.is_empty() || !rng.random_bool(config.corruption_prob.clamp(0.0, 1.0)) {
+        return [1.0, 1.0];
+    }
+    let corruption = trained[rng.random_range(0..trained.len())];
+    let severity = rng.random_range(SEVERITIES);
+    for frame in &mut sample.history {
+        corruption.apply(frame, severity, rng);
+    }
+    corruption.health(severity)
 }
 
 fn scan_mut(scan: &mut Observation<fusenav_kitti::Scan>) -> Option<&mut fusenav_kitti::Scan> {
@@ -192,10 +229,16 @@ pub fn flip(sample: &mut SampleData) {
 
 pub fn brightness_contrast(image: &mut RgbImage, brightness: f32, contrast: f32) {
     let n = (image.width() * image.height()).max(1) as f32;
-    let mean = image.as_raw().iter().map(|&v| f32::from(v)).sum::<f32>() / (3.0 * n);
+    let sum: u64 = image.as_raw().iter().map(|&v| u64::from(v)).sum();
+    let mean = sum as f32 / (3.0 * n);
+    // One entry per byte value: the map is per value, and a table costs a
+    // lookup a byte where the arithmetic and rounding cost several.
+    let table: [u8; 256] = std::array::from_fn(|v| {
+        let x = (v as f32 - mean) * contrast + mean + brightness * 255.0;
+        x.round().clamp(0.0, 255.0) as u8
+    });
     for v in image.iter_mut() {
-        let x = (f32::from(*v) - mean) * contrast + mean + brightness * 255.0;
-        *v = x.round().clamp(0.0, 255.0) as u8;
+        *v = table[usize::from(*v)];
     }
 }
 

@@ -9,7 +9,7 @@ use fusenav_kitti::{Observation, Scan, VeloPoint};
 use image::RgbImage;
 use nalgebra::{Matrix4, Rotation3, Vector3};
 use rand::Rng;
-use serde::Serialize;
+use serde::{Deserialize, Deserializer, Serialize};
 
 use crate::sample::FrameData;
 
@@ -88,6 +88,15 @@ impl std::str::FromStr for Corruption {
     }
 }
 
+/// Read by name, as configs write it (`"lidar_fog"`).
+impl<'de> Deserialize<'de> for Corruption {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        String::deserialize(deserializer)?
+            .parse()
+            .map_err(serde::de::Error::custom)
+    }
+}
+
 /// The value of a severity table at `severity` (1..=5, clamped).
 fn at(table: [f32; 5], severity: u8) -> f32 {
     table[usize::from(severity.clamp(1, 5)) - 1]
@@ -102,6 +111,29 @@ impl Corruption {
             Corruption::TemporalCamera => (s, 0),
             Corruption::TemporalLidar => (0, s),
             _ => (0, 0),
+        }
+    }
+
+    /// Whether the corruption acts on single frames: the temporal ones
+    /// replace a stream by earlier frames, read from the dataset.
+    pub fn acts_on_frames(self) -> bool {
+        self.delays(5) == (0, 0)
+    }
+
+    /// The health of (camera, LiDAR) under this corruption at `severity`:
+    /// 1 for an untouched sensor, falling with the severity to 0.1 at 5, 0
+    /// for a missing one. A misaligned calibration leaves both sensors'
+    /// own data intact and both at 1.
+    pub fn health(self, severity: u8) -> [f32; 2] {
+        let degraded = 1.0 - 0.18 * f32::from(severity.clamp(1, 5));
+        let hit = match self {
+            Corruption::CameraMissing | Corruption::LidarMissing => 0.0,
+            _ => degraded,
+        };
+        match self.target() {
+            Target::Camera => [hit, 1.0],
+            Target::Lidar => [1.0, hit],
+            Target::Both => [1.0, 1.0],
         }
     }
 

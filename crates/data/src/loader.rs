@@ -55,29 +55,32 @@ impl<T: Send + 'static> Loader<T> {
                     order.clone(),
                     prepare.clone(),
                 );
-                std::thread::spawn(move || loop {
-                    let position = shared.next_job.fetch_add(1, Ordering::SeqCst);
-                    if position >= order.len() {
-                        return;
-                    }
-                    {
-                        let mut consumed =
-                            shared.consumed.lock().unwrap_or_else(|e| e.into_inner());
-                        while position >= *consumed + lookahead
-                            && !shared.stop.load(Ordering::SeqCst)
-                        {
-                            consumed = shared
-                                .progress
-                                .wait(consumed)
-                                .unwrap_or_else(|e| e.into_inner());
+                std::thread::spawn(move || {
+                    yield_to_the_consumer();
+                    loop {
+                        let position = shared.next_job.fetch_add(1, Ordering::SeqCst);
+                        if position >= order.len() {
+                            return;
                         }
-                    }
-                    if shared.stop.load(Ordering::SeqCst) {
-                        return;
-                    }
-                    let item = prepare(position, order[position]);
-                    if sender.send((position, item)).is_err() {
-                        return;
+                        {
+                            let mut consumed =
+                                shared.consumed.lock().unwrap_or_else(|e| e.into_inner());
+                            while position >= *consumed + lookahead
+                                && !shared.stop.load(Ordering::SeqCst)
+                            {
+                                consumed = shared
+                                    .progress
+                                    .wait(consumed)
+                                    .unwrap_or_else(|e| e.into_inner());
+                            }
+                        }
+                        if shared.stop.load(Ordering::SeqCst) {
+                            return;
+                        }
+                        let item = prepare(position, order[position]);
+                        if sender.send((position, item)).is_err() {
+                            return;
+                        }
                     }
                 })
             })
@@ -93,6 +96,22 @@ impl<T: Send + 'static> Loader<T> {
         }
     }
 }
+
+/// Lowers the calling worker's priority (nice 10): the consumer gets the
+/// cores first and the workers fill the time it leaves, their lookahead
+/// covering the gaps. On 2 cores a training step ran 8.3 samples/s so, 7.1
+/// with workers at the step's priority (bench/README.md).
+#[cfg(target_os = "linux")]
+fn yield_to_the_consumer() {
+    // SAFETY: on Linux, setpriority with a thread id sets that thread's
+    // nice value; a failure leaves the priority as it was.
+    unsafe {
+        libc::setpriority(libc::PRIO_PROCESS, libc::gettid() as libc::id_t, 10);
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn yield_to_the_consumer() {}
 
 impl<T> Loader<T> {
     /// Time `next` spent waiting for items so far.

@@ -3,7 +3,8 @@
 
 use fusenav_core::se3::exp;
 use fusenav_core::{ImageSize, Pose, Projection};
-use fusenav_data::augment::{augment, flip, rotate_about_z, scale, AugmentConfig};
+use fusenav_data::augment::{augment, corrupt, flip, rotate_about_z, scale, AugmentConfig};
+use fusenav_data::corrupt::{Corruption, Target};
 use fusenav_data::targets::targets_at;
 use fusenav_data::{Command, FrameData, SampleData};
 use fusenav_kitti::sidecar::{BevClass, BevGrid};
@@ -206,4 +207,85 @@ fn augmentation_is_deterministic_by_seed() {
         &mut rand_chacha::ChaCha8Rng::seed_from_u64(1),
     );
     assert_eq!(points(&none), &before[..]);
+}
+
+#[test]
+fn training_corruptions_cover_the_window_and_report_the_health() {
+    let mut two_frames = sample(0.0);
+    two_frames.history.insert(0, two_frames.history[0].clone());
+    let clean = two_frames.clone();
+    let always = AugmentConfig {
+        corruption_prob: 1.0,
+        ..AugmentConfig::default()
+    };
+    let mut drawn = std::collections::HashSet::new();
+    for seed in 0..400 {
+        let mut s = clean.clone();
+        let health = corrupt(
+            &mut s,
+            &always,
+            &mut rand_chacha::ChaCha8Rng::seed_from_u64(seed),
+        );
+        let changed = |k: usize| {
+            (
+                s.history[k].image != clean.history[k].image,
+                s.history[k].scan != clean.history[k].scan,
+            )
+        };
+        // A weather lasts the whole window: both frames changed alike.
+        assert_eq!(changed(0), changed(1), "seed {seed}");
+        // A sensor changed is a sensor reported degraded (a cutout may miss
+        // every point of this small scan, leaving it as it was).
+        let (image, scan) = changed(1);
+        assert!(
+            !image || health[0] < 1.0,
+            "seed {seed}: camera health {health:?}"
+        );
+        assert!(
+            !scan || health[1] < 1.0,
+            "seed {seed}: LiDAR health {health:?}"
+        );
+        assert!(
+            health[0] == 1.0 || health[1] == 1.0,
+            "seed {seed}: one sensor at a time"
+        );
+        assert!(health.iter().all(|h| (0.0..=1.0).contains(h)));
+        drawn.insert(health.map(f32::to_bits));
+    }
+    // Both sensors, several severities, missing sensors (health 0) among them.
+    assert!(drawn.iter().any(|h| h[0] == 0) && drawn.iter().any(|h| h[1] == 0));
+    assert!(drawn.len() >= 10, "{} distinct healths", drawn.len());
+
+    // Held-out and temporal corruptions are never drawn: with every other one
+    // held out, no sample is touched.
+    let only_held_out = AugmentConfig {
+        corruption_prob: 1.0,
+        held_out_corruptions: Corruption::ALL
+            .iter()
+            .copied()
+            .filter(|c| c.acts_on_frames())
+            .collect(),
+        ..AugmentConfig::default()
+    };
+    let mut s = clean.clone();
+    let health = corrupt(
+        &mut s,
+        &only_held_out,
+        &mut rand_chacha::ChaCha8Rng::seed_from_u64(3),
+    );
+    assert_eq!(health, [1.0, 1.0]);
+    assert_eq!(s.history[1].image, clean.history[1].image);
+    assert_eq!(s.history[1].scan, clean.history[1].scan);
+    assert!(Corruption::ALL
+        .iter()
+        .any(|c| !c.acts_on_frames() && c.target() == Target::Both));
+
+    // Configs name the held-out corruptions as the reports do.
+    let config: AugmentConfig =
+        toml::from_str("held_out_corruptions = [\"lidar_fog\", \"darkness\"]").unwrap();
+    assert_eq!(
+        config.held_out_corruptions,
+        [Corruption::LidarFog, Corruption::Darkness]
+    );
+    assert!(toml::from_str::<AugmentConfig>("held_out_corruptions = [\"fogg\"]").is_err());
 }

@@ -28,6 +28,9 @@ pub struct TargetData {
     pub relative_pose: RelativePose,
     /// BEV classes, row-major in the layout of `fusenav_kitti::sidecar`.
     pub bev: Vec<u8>,
+    /// The known health of (camera, LiDAR): 1 unless a training corruption
+    /// degraded the sensor (`fusenav_data::augment::corrupt`).
+    pub health: [f32; 2],
 }
 
 /// The network input of a sample (as evaluation and the runtime prepare
@@ -51,6 +54,7 @@ impl TargetData {
             command: t.command.index(),
             relative_pose: t.relative_pose,
             bev: sample.bev.cells.iter().map(|&c| c as u8).collect(),
+            health: [1.0, 1.0],
         }
     }
 }
@@ -66,6 +70,8 @@ pub struct TargetTensors {
     pub relative_pose: Tensor<2>,
     /// `[B * 64 * 64]` cell classes.
     pub bev: Tensor<1, Int>,
+    /// `[B, 2]` (camera, LiDAR) health.
+    pub health: Tensor<2>,
 }
 
 impl TargetTensors {
@@ -82,11 +88,13 @@ impl TargetTensors {
             .flat_map(|t| t.bev.iter().map(|&c| i64::from(c)))
             .collect();
         let cells = bev.len();
+        let health: Vec<f32> = targets.iter().flat_map(|t| t.health).collect();
         Self {
             waypoints: Tensor::from_data(TensorData::new(waypoints, [b, WAYPOINTS, 2]), device),
             command: Tensor::from_data(TensorData::new(command, [b]), device),
             relative_pose: Tensor::from_data(TensorData::new(pose, [b, POSE_DOF]), device),
             bev: Tensor::from_data(TensorData::new(bev, [cells]), device),
+            health: Tensor::from_data(TensorData::new(health, [b, 2]), device),
         }
     }
 }

@@ -103,6 +103,10 @@ pub struct LossWeights {
     /// Cross-entropy on the BEV cells, with per-class weights (free, static, dynamic).
     pub bev: f32,
     pub bev_class_weights: [f32; 3],
+    /// L1 of the reliability scores towards each sensor's known health
+    /// (1, or lower under a training corruption): the navigation losses alone
+    /// leave the scores where a degraded sensor is still present.
+    pub reliability: f32,
 }
 
 impl Default for LossWeights {
@@ -114,6 +118,7 @@ impl Default for LossWeights {
             pose_rotation: 20.0,
             bev: 0.5,
             bev_class_weights: [1.0, 3.0, 6.0],
+            reliability: 0.5,
         }
     }
 }

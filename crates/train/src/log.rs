@@ -12,8 +12,9 @@ pub struct EpochLog {
     pub epoch: usize,
     pub steps: usize,
     pub train_loss: f64,
-    /// waypoints, command, pose translation, pose rotation, BEV.
-    pub train_parts: [f64; 5],
+    /// The parts of `LOSS_NAMES`, in order (logs written before the
+    /// reliability part have five).
+    pub train_parts: Vec<f64>,
     pub val_loss: f64,
     pub val_na: f64,
     pub val_ade_m: f64,

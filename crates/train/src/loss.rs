@@ -1,6 +1,7 @@
 //! The losses of the recipe: L1 on waypoints, cross-entropy on the command,
 //! weighted L1 on the relative pose's translation and rotation, and
-//! class-weighted cross-entropy on the BEV cells.
+//! class-weighted cross-entropy on the BEV cells, and L1 of the reliability
+//! scores towards each sensor's known health.
 
 use burn::nn::loss::CrossEntropyLossConfig;
 use burn::prelude::*;
@@ -9,18 +10,21 @@ use fusenav_model::NavOutput;
 use crate::batch::TargetTensors;
 use crate::config::LossWeights;
 
-pub const LOSS_NAMES: [&str; 5] = [
+pub const LOSS_PARTS: usize = 6;
+
+pub const LOSS_NAMES: [&str; LOSS_PARTS] = [
     "waypoints",
     "command",
     "pose_translation",
     "pose_rotation",
     "bev",
+    "reliability",
 ];
 
 /// The weighted sum, and each unweighted part.
 pub struct Losses {
     pub total: Tensor<1>,
-    pub parts: [Tensor<1>; 5],
+    pub parts: [Tensor<1>; LOSS_PARTS],
 }
 
 pub fn losses(output: &NavOutput, targets: &TargetTensors, weights: &LossWeights) -> Losses {
@@ -46,14 +50,18 @@ pub fn losses(output: &NavOutput, targets: &TargetTensors, weights: &LossWeights
         .with_weights(Some(weights.bev_class_weights.to_vec()))
         .init(&device)
         .forward(bev_logits, targets.bev.clone());
+    let reliability = (output.reliability.clone() - targets.health.clone())
+        .abs()
+        .mean();
     let total = waypoints.clone() * weights.waypoints
         + command.clone() * weights.command
         + translation.clone() * weights.pose_translation
         + rotation.clone() * weights.pose_rotation
-        + bev.clone() * weights.bev;
+        + bev.clone() * weights.bev
+        + reliability.clone() * weights.reliability;
     Losses {
         total,
-        parts: [waypoints, command, translation, rotation, bev],
+        parts: [waypoints, command, translation, rotation, bev, reliability],
     }
 }
 

@@ -8,7 +8,7 @@ use fusenav_model::{NavBatch, Network};
 use crate::batch::{split, Prepared, TargetTensors};
 use crate::config::LossWeights;
 use crate::error::TrainError;
-use crate::loss::{losses, scalar};
+use crate::loss::{losses, scalar, LOSS_PARTS};
 
 /// One optimiser step on `network`.
 pub fn optimise(
@@ -44,7 +44,7 @@ pub fn batch_gradients(
     device: &Device,
     replicas: &[Device],
     weights: &LossWeights,
-) -> Result<(f32, [f32; 5], GradientsParams), TrainError> {
+) -> Result<(f32, [f32; LOSS_PARTS], GradientsParams), TrainError> {
     let size = batch.len();
     let one = |network: &Network, batch: Vec<Prepared>, device: &Device| {
         let share = batch.len() as f64 / size as f64;
@@ -85,7 +85,7 @@ pub fn batch_gradients(
             .collect()
     });
     let mut value = 0.0;
-    let mut parts = [0.0f32; 5];
+    let mut parts = [0.0f32; LOSS_PARTS];
     let mut grads = Vec::with_capacity(results.len());
     for result in results {
         let (v, p, g) = result?;

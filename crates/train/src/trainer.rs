@@ -14,7 +14,7 @@ use std::time::Instant;
 
 use burn::optim::{AdamConfig, ModuleOptimizer};
 use burn::prelude::*;
-use fusenav_data::augment::augment;
+use fusenav_data::augment::{augment, corrupt};
 use fusenav_data::loader::Loader;
 use fusenav_data::SampleSet;
 use fusenav_eval::{evaluate, EvalOptions};
@@ -30,6 +30,7 @@ use crate::checkpoint::{load_checkpoint, replace_dir, save_checkpoint, State};
 use crate::config::TrainConfig;
 use crate::error::{checkpoint, io, TrainError};
 use crate::log::{write_curves, write_metrics, EpochLog};
+use crate::loss::LOSS_PARTS;
 use crate::schedule::learning_rate;
 use crate::step::{batch_gradients, optimise};
 use crate::validation::ValidationPredictor;
@@ -229,7 +230,7 @@ struct Run<'a> {
 /// The sums of an epoch's training.
 struct EpochTotals {
     /// Weighted total, then each part, summed over samples.
-    sums: [f64; 6],
+    sums: [f64; LOSS_PARTS + 1],
     samples: usize,
     steps: usize,
     learning_rate: f64,
@@ -267,8 +268,10 @@ impl Run<'_> {
                         .wrapping_mul(0x9E37_79B9_7F4A_7C15),
                 );
                 augment(&mut sample, &augment_config, &mut rng);
+                let health = corrupt(&mut sample, &augment_config, &mut rng);
                 let mut prepared =
                     prepare(&sample, steps, &preprocess).map_err(|e| e.to_string())?;
+                prepared.targets.health = health;
                 if rng.random_bool(augment_config.prior_dropout_prob.clamp(0.0, 1.0)) {
                     prepared.input.motion_prior = None;
                 }
@@ -304,7 +307,7 @@ impl Run<'_> {
             network.preprocess_config(),
         );
         let mut totals = EpochTotals {
-            sums: [0.0; 6],
+            sums: [0.0; LOSS_PARTS + 1],
             samples: 0,
             steps: 0,
             learning_rate: recipe.learning_rate,
@@ -411,7 +414,7 @@ impl Run<'_> {
             epoch,
             steps: totals.steps,
             train_loss: totals.sums[0] / n,
-            train_parts: std::array::from_fn(|i| totals.sums[i + 1] / n),
+            train_parts: totals.sums[1..].iter().map(|sum| sum / n).collect(),
             val_loss: predictor.mean_loss().unwrap_or(f64::NAN),
             val_na: summary.navigation.na,
             val_ade_m: summary.navigation.ade_m,
