@@ -3,7 +3,8 @@
 # 2 threads each) in the same run, and prints both and their ratio; then
 # fusenav's end-to-end rate (`fusenav run`: reading, decoding, preprocessing
 # with the registration, the network, the output) against the twin's
-# network alone.
+# network alone; then an optimiser step of the training recipe at batch 16
+# (`fusenav model train-step`, `torch_twin.py --train-step`) in samples/s.
 #
 #   bench/compare.sh            # from anywhere; needs PyTorch for ${PYTHON:-python3}
 #   PYTHON=.venv/bin/python FUSENAV=target/release/fusenav bench/compare.sh
@@ -53,13 +54,26 @@ if [ -z "$fusenav_fps" ]; then
     exit 1
 fi
 
-"$python" - "$torch_json" "$fusenav_ms" "$fusenav_fps" <<'EOF'
+echo "== PyTorch twin, training step (bench/torch_twin.py --train-step, $threads threads)"
+torch_train_out=$("$python" bench/torch_twin.py --threads "$threads" --train-step)
+printf '%s\n' "$torch_train_out"
+torch_train_json=$(printf '%s\n' "$torch_train_out" | tail -n 1)
+
+echo "== fusenav model train-step --threads $threads"
+fusenav_train_out=$("$fusenav" model train-step --threads "$threads")
+printf '%s\n' "$fusenav_train_out"
+fusenav_train_json=$(printf '%s\n' "$fusenav_train_out" | tail -n 1)
+
+"$python" - "$torch_json" "$fusenav_ms" "$fusenav_fps" "$torch_train_json" "$fusenav_train_json" <<'EOF'
 import json
 import sys
 
 torch = json.loads(sys.argv[1])
 fusenav_ms = float(sys.argv[2])
 fusenav_fps = float(sys.argv[3])
+torch_train = json.loads(sys.argv[4])
+fusenav_train = json.loads(sys.argv[5])
+train_ratio = fusenav_train["samples_per_s"] / torch_train["torch_train_samples_per_s"]
 torch_fps = 1e3 / torch["torch_ms_median"]
 print("== streaming step, batch 1")
 print(f"fusenav (burn): {fusenav_ms:.2f} ms (median)")
@@ -69,6 +83,9 @@ print(f"fusenav / PyTorch: {fusenav_ms / torch['torch_ms_median']:.2f}")
 print("== end to end")
 print(f"fusenav run: {fusenav_fps:.1f} FPS; the PyTorch twin's network alone: {torch_fps:.1f} FPS; "
       f"ratio {fusenav_fps / torch_fps:.2f}")
+print(f"== training step, batch {fusenav_train['batch']}")
+print(f"fusenav: {fusenav_train['samples_per_s']:.2f} samples/s; PyTorch: "
+      f"{torch_train['torch_train_samples_per_s']:.2f} samples/s; ratio {train_ratio:.2f}")
 print(json.dumps({
     "fusenav_ms_median": fusenav_ms,
     **torch,
@@ -76,5 +93,8 @@ print(json.dumps({
     "fusenav_end_to_end_fps": fusenav_fps,
     "torch_network_fps": round(torch_fps, 1),
     "ratio_end_to_end_fps_over_torch_network_fps": round(fusenav_fps / torch_fps, 3),
+    "fusenav_train_samples_per_s": round(fusenav_train["samples_per_s"], 3),
+    "torch_train_samples_per_s": torch_train["torch_train_samples_per_s"],
+    "ratio_train_samples_per_s_fusenav_over_torch": round(train_ratio, 3),
 }))
 EOF

@@ -38,6 +38,20 @@ PyTorch is installed only for this benchmark, by hand (e.g. in a venv:
 `pip install torch numpy`); it is never a dependency of the project or of
 its CI.
 
+`--train-step` times an optimiser step of the training recipe instead
+(`fusenav model train-step` is fusenav's side; `crates/model/src/model.rs`
+`FusionNet::forward`, `crates/train/src/`): a batch of `--batch` samples
+(16) of 4 frames, the current frame encoded with gradients and the three
+history frames without (layers in training mode), the LSTM over the
+window and the attention over its tokens, the head, the losses (L1
+waypoints, cross-entropy command, L1 pose translation and rotation,
+class-weighted cross-entropy BEV, L1 reliability towards the health) with
+the recipe's weights, backward, each parameter's gradient clipped to norm
+10 (burn's `GradientClippingConfig::Norm` clips tensor by tensor) and Adam
+with weight decay 1e-4. The batch repeats one random frame as fusenav's
+repeats one real window. JSON last: `{"torch_train_ms_median": ...,
+"torch_train_samples_per_s": ..., ...}`.
+
 Not replicated exactly (none of it changes the sizes or the work done in a
 way that matters for the timing):
 - The parameter count: burn's `num_params` counts a batch norm's running
@@ -505,6 +519,17 @@ class TemporalModule(nn.Module):
             history.pop(0)
         return context, {"lstm": (hidden, cell), "previous_global": global_, "history": history}
 
+    def window(self, globals_, tokens):
+        """The batched form over a window: globals [B, T, D], tokens [B, T, N, D]."""
+        lstm, previous = None, globals_[:, 0]
+        for t in range(globals_.shape[1]):
+            global_ = globals_[:, t]
+            change = F.relu(self.change(torch.cat([global_ - previous, global_], 1)))
+            lstm = self.lstm(torch.cat([global_, change], 1), lstm)
+            previous = global_
+        history = [tokens[:, t] for t in range(tokens.shape[1])]
+        return self.attend(lstm[0], history)
+
     def attend(self, hidden, history):
         count = len(history)
         tagged = [
@@ -603,6 +628,29 @@ class FusionNet(nn.Module):
         return (head, fused["reliability"], fused["fusion_weights"]), temporal
 
 
+    def encode(self, frames):
+        image = self.image(frames["images"])
+        points = self.points(frames)
+        return self.fusion(image, points, frames)
+
+    def forward(self, current, history, batch, goal, prior):
+        """`FusionNet::forward`: current frames [B] with gradients, history [B * (T - 1)] without."""
+        fused = self.encode(current)
+        with torch.no_grad():
+            past = self.encode(history)
+        steps = history["images"].shape[0] // batch + 1
+        d = fused["global"].shape[1]
+        tokens = self.temporal.tokens(fused["bev"])
+        n = tokens.shape[1]
+        globals_ = torch.cat([past["global"].reshape(batch, steps - 1, d), fused["global"].reshape(batch, 1, d)], 1)
+        all_tokens = torch.cat(
+            [self.temporal.tokens(past["bev"]).reshape(batch, steps - 1, n, d), tokens.reshape(batch, 1, n, d)], 1
+        )
+        context = self.temporal.window(globals_, all_tokens)
+        head = self.head(fused["global"], context, goal, prior, fused["bev"])
+        return head, fused["reliability"]
+
+
 def burn_parameter_count(model):
     """Parameters as burn's `num_params` counts them: with batch-norm running stats."""
     params = sum(p.numel() for p in model.parameters())
@@ -677,6 +725,101 @@ def make_inputs(seed=0):
     return frames, goal, prior
 
 
+def repeat_frames(frames, n):
+    """Every tensor of a frame batch repeated n times along the frames."""
+
+    def rep(v):
+        return v.repeat(n, *([1] * (v.dim() - 1)))
+
+    out = {k: rep(v) for k, v in frames.items() if k != "levels"}
+    out["levels"] = [{k: rep(v) for k, v in level.items()} for level in frames["levels"]]
+    return out
+
+
+# LossWeights::default() (crates/train/src/config.rs)
+LOSS_WEIGHTS = {"waypoints": 1.0, "command": 0.5, "translation": 2.0, "rotation": 20.0, "bev": 0.5,
+                "reliability": 0.5}
+BEV_CLASS_WEIGHTS = [1.0, 3.0, 6.0]
+
+
+def losses(head, reliability, targets):
+    w = LOSS_WEIGHTS
+    pose_error = (head["relative_pose"] - targets["relative_pose"]).abs()
+    b, c, h, wd = head["bev_logits"].shape
+    bev_logits = head["bev_logits"].permute(0, 2, 3, 1).reshape(b * h * wd, c)
+    return (
+        w["waypoints"] * (head["waypoints"] - targets["waypoints"]).abs().mean()
+        + w["command"] * F.cross_entropy(head["command_logits"], targets["command"])
+        + w["translation"] * pose_error[:, 0:3].mean()
+        + w["rotation"] * pose_error[:, 3:6].mean()
+        + w["bev"] * F.cross_entropy(bev_logits, targets["bev"], weight=torch.tensor(BEV_CLASS_WEIGHTS))
+        + w["reliability"] * (reliability - targets["health"]).abs().mean()
+    )
+
+
+def time_train_step(model, args):
+    """Optimiser steps of the recipe at --batch samples of TEMPORAL_STEPS frames."""
+    b = args.batch
+    frame, _, _ = make_inputs()
+    current = repeat_frames(frame, b)
+    history = repeat_frames(frame, b * (TEMPORAL_STEPS - 1))
+    goal = torch.tensor([[30.0, 2.0]]).repeat(b, 1)
+    prior = {
+        "motion": torch.tensor([[1.0, 0.0, 0.0, 0.0, 0.0, 0.01]]).repeat(b, 1),
+        "present": torch.ones(b, 1),
+        "waypoints": torch.zeros(b, WAYPOINTS, 2),
+    }
+    targets = {
+        "waypoints": torch.stack([torch.arange(1, WAYPOINTS + 1.0), 0.05 * torch.arange(WAYPOINTS)], 1)
+        .unsqueeze(0)
+        .repeat(b, 1, 1),
+        "command": torch.zeros(b, dtype=torch.long),
+        "relative_pose": prior["motion"].clone(),
+        "bev": (torch.arange(BEV_GRID_CELLS * BEV_GRID_CELLS) % 7 == 0).long().repeat(b),
+        "health": torch.ones(b, 2),
+    }
+    model.train()
+    optimizer = torch.optim.Adam(model.parameters(), lr=1e-3, weight_decay=1e-4)
+    params = [p for p in model.parameters()]
+
+    def step():
+        optimizer.zero_grad(set_to_none=True)
+        head, reliability = model(current, history, b, goal, prior)
+        loss = losses(head, reliability, targets)
+        loss.backward()
+        for p in params:
+            torch.nn.utils.clip_grad_norm_([p], 10.0)
+        optimizer.step()
+        return loss.item()
+
+    for _ in range(2):
+        step()
+    times = []
+    for _ in range(args.train_runs):
+        start = time.perf_counter()
+        step()
+        times.append((time.perf_counter() - start) * 1e3)
+    times.sort()
+    median = statistics.median(times)
+    print(
+        f"optimiser step, batch {b} ({TEMPORAL_STEPS} frames a sample), {args.threads} threads, "
+        f"{args.train_runs} steps: median {median:.0f} ms, min {times[0]:.0f} ms; "
+        f"{b * 1e3 / median:.2f} samples/s"
+    )
+    print(
+        json.dumps(
+            {
+                "torch_train_ms_median": round(median, 1),
+                "torch_train_samples_per_s": round(b * 1e3 / median, 3),
+                "batch": b,
+                "torch_version": torch.__version__,
+                "threads": args.threads,
+                "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY", "default"),
+            }
+        )
+    )
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--runs", type=int, default=200, help="timed runs (at least 100)")
@@ -690,6 +833,11 @@ def main():
     parser.add_argument(
         "--no-fastpath", action="store_true", help="turn PyTorch's MHA fast path off"
     )
+    parser.add_argument(
+        "--train-step", action="store_true", help="time optimiser steps of the training recipe"
+    )
+    parser.add_argument("--batch", type=int, default=16, help="samples a training step")
+    parser.add_argument("--train-runs", type=int, default=10, help="timed training steps")
     args = parser.parse_args()
     if args.runs < 100:
         parser.error("--runs must be at least 100")
@@ -707,6 +855,9 @@ def main():
         f"running mean/var values); Rust model: {RUST_PARAMETERS}"
     )
     assert total == RUST_PARAMETERS, f"twin has {total} parameters, the Rust model {RUST_PARAMETERS}"
+    if args.train_step:
+        time_train_step(model, args)
+        return
 
     frames, goal, prior = make_inputs()
     with torch.inference_mode():

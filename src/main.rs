@@ -17,7 +17,7 @@ static ALLOCATOR: fusenav_model::summary::CountingAllocator<mimalloc::MiMalloc> 
 /// system after its purge delay. A training step frees and reallocates
 /// hundreds of MB of activations: returned pages come back as page faults
 /// that the kernel zeroes, a fifth of the step's time (bench/README.md).
-fn keep_freed_memory() {
+pub(crate) fn keep_freed_memory() {
     // `mi_option_purge_delay` in mimalloc.h (v2 and v3), which the crate
     // does not name; -1 turns purging off.
     const PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
@@ -59,6 +59,9 @@ enum Command {
     /// Stream a sequence (odometry or raw layout) through the network frame
     /// by frame; JSON lines, a KITTI trajectory and a summary.
     Run(commands::run::RunArgs),
+    /// Drive held-out routes of the generated world closed-loop (a model,
+    /// `expert` or `cv`) and score them as the CARLA leaderboard does.
+    Drive(commands::drive::DriveArgs),
     /// Convert a raw drive (DATE/DATE_drive_XXXX_sync) to the odometry layout.
     Convert(commands::convert::ConvertArgs),
 }
@@ -77,6 +80,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Model(args) => commands::model::run(args),
         Command::Run(args) => commands::run::run(args),
         Command::Convert(args) => commands::convert::run(args),
+        Command::Drive(args) => commands::drive::run(args),
     }
 }
 

@@ -1,6 +1,7 @@
 pub mod convert;
 pub mod curves;
 pub mod demo;
+pub mod drive;
 pub mod eval;
 pub mod inspect;
 pub mod model;

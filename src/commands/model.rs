@@ -1,6 +1,9 @@
 //! `fusenav model summary`: parameters, batch-1 forward time and peak bytes
 //! allocated per module, for every variant, on a real KITTI frame; with
 //! `--out`, also as a report (the paper's memory study, Fig. 4).
+//! `fusenav model train-step`: the time of one optimiser step of the
+//! training recipe on real KITTI frames, against which `bench/compare.sh`
+//! sets the PyTorch twin's.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -25,6 +28,26 @@ pub struct ModelArgs {
 #[derive(clap::Subcommand, Debug)]
 enum ModelCommand {
     Summary(SummaryArgs),
+    /// Time optimiser steps of the training recipe (forward with the
+    /// history frames, losses, backward, clipping, Adam) on a batch of real
+    /// KITTI frames; a JSON line last.
+    TrainStep(TrainStepArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct TrainStepArgs {
+    /// The training config whose model, recipe and losses are timed.
+    #[arg(long, default_value = "configs/train_full.toml")]
+    config: PathBuf,
+    /// Samples a batch (default: the config's).
+    #[arg(long)]
+    batch: Option<usize>,
+    /// Timed steps, after two untimed ones.
+    #[arg(long, default_value_t = 10)]
+    repeats: usize,
+    /// Threads of the backend's pool (default: the machine's cores).
+    #[arg(long)]
+    threads: Option<usize>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -55,14 +78,106 @@ pub fn run(args: ModelArgs) -> anyhow::Result<()> {
             let device = super::device("cpu")?;
             pool.install(|| summary(&args, &device))
         }
+        ModelCommand::TrainStep(args) => {
+            crate::keep_freed_memory();
+            let threads = args
+                .threads
+                .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+            let pool = fusenav_runtime::network_pool(threads)?;
+            pool.install(|| train_step(&args, threads))
+        }
     }
 }
 
-fn summary(args: &SummaryArgs, device: &Device) -> anyhow::Result<()> {
+/// The real fixture drive's folder.
+fn fixture_drive() -> anyhow::Result<(PathBuf, PathBuf)> {
     let root = fusenav_kitti::fixtures::kitti_fixtures()
         .map_err(anyhow::Error::msg)?
         .join("raw/2011_09_26");
     let drive = root.join("2011_09_26_drive_unknown_sync");
+    Ok((root, drive))
+}
+
+fn train_step(args: &TrainStepArgs, threads: usize) -> anyhow::Result<()> {
+    use fusenav_train::batch::{Prepared, TargetData};
+    use fusenav_train::step::{batch_gradients, optimise};
+
+    let config = fusenav_train::TrainConfig::read(&super::resolve(&args.config)?)?;
+    let batch_size = args.batch.unwrap_or(config.recipe.batch_size).max(1);
+    let device = super::device("cpu")?.autodiff();
+    let model = &config.model;
+    let mut network =
+        fusenav_model::Network::new(model.kind, &model.variant, model.motion_prior, &device)?;
+    let steps = network.steps();
+    let (root, drive) = fixture_drive()?;
+    let calib = read_raw_calib(&root)?;
+    // Frames 0..T of the drive make a window; the batch repeats it (the
+    // shapes, and so the work, are a real sample's).
+    let frames = (0..steps)
+        .map(|k| {
+            let image = read_image(&drive.join(format!("image_02/data/{k:010}.png")))?;
+            let scan = read_scan(&drive.join(format!("velodyne_points/data/{k:010}.bin")))?;
+            let size = fusenav_core::ImageSize::new(image.width(), image.height());
+            let projection = calib.projection(LEFT_COLOUR_CAMERA, size);
+            Ok(FrameInput::from_sensors(
+                Some(&image),
+                Some(&scan),
+                &projection,
+                &network.preprocess_config(),
+            )?)
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let sample = Prepared {
+        input: NavSample {
+            frames,
+            goal: [30.0, 2.0],
+            motion_prior: Some([1.0, 0.0, 0.0, 0.0, 0.0, 0.01]),
+        },
+        targets: TargetData {
+            waypoints: std::array::from_fn(|i| [1.0 * (i + 1) as f32, 0.05 * i as f32]),
+            command: 0,
+            relative_pose: [1.0, 0.0, 0.0, 0.0, 0.0, 0.01],
+            bev: (0..64 * 64).map(|c| (c % 7 == 0) as u8).collect(),
+            health: [1.0, 1.0],
+        },
+    };
+    let mut optim = fusenav_train::trainer::new_optimizer(&config);
+    let mut times = Vec::with_capacity(args.repeats);
+    for i in 0..args.repeats + 2 {
+        let started = std::time::Instant::now();
+        let batch = vec![sample.clone(); batch_size];
+        let (_, _, grads) = batch_gradients(&network, batch, &device, &[], &config.loss)?;
+        network = optimise(network, &mut optim, config.recipe.learning_rate, grads);
+        if i >= 2 {
+            times.push(started.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    let median = times[times.len() / 2];
+    let p90 = times[(times.len() * 9 / 10).min(times.len() - 1)];
+    let samples_per_s = batch_size as f64 * 1e3 / median;
+    println!(
+        "{}: optimiser step at batch {batch_size} ({steps} frames a sample), {threads} threads: \
+         {median:.0} ms median, {p90:.0} ms p90 over {} steps; {samples_per_s:.2} samples/s",
+        config.model.variant,
+        times.len()
+    );
+    println!(
+        "{}",
+        serde_json::json!({
+            "variant": config.model.variant,
+            "batch": batch_size,
+            "threads": threads,
+            "step_ms_median": median,
+            "step_ms_p90": p90,
+            "samples_per_s": samples_per_s,
+        })
+    );
+    Ok(())
+}
+
+fn summary(args: &SummaryArgs, device: &Device) -> anyhow::Result<()> {
+    let (root, drive) = fixture_drive()?;
     let image = read_image(&drive.join("image_02/data/0000000000.png"))?;
     let scan = read_scan(&drive.join("velodyne_points/data/0000000000.bin"))?;
     let projection = read_raw_calib(&root)?.projection(

@@ -6,7 +6,7 @@ use crate::agents::Agent;
 use crate::bvh::Bvh;
 use crate::geometry::{Ray, ShapeHit, V3};
 use crate::materials::{ground_surface, Conditions, Surface};
-use crate::objects::{AgentState, Primitive};
+use crate::objects::{AgentState, Primitive, UprightBox};
 use crate::road::{RoadNetwork, RoadSample};
 use crate::traffic::Signal;
 
@@ -20,6 +20,17 @@ pub struct ParkedCar {
     pub center: V3,
     pub size: V3,
     pub yaw: f32,
+}
+
+impl ParkedCar {
+    pub fn upright_box(&self) -> UprightBox {
+        UprightBox {
+            id: self.id,
+            center: self.center,
+            half: self.size / 2.0,
+            yaw: self.yaw,
+        }
+    }
 }
 
 #[derive(Debug)]

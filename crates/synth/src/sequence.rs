@@ -14,7 +14,7 @@ use crate::calib::{kitti_calibration, scaled_size};
 use crate::camera::{render, world_from_ego, CameraModel, Render};
 use crate::config::{Driver, SequenceConfig, SynthConfig, TrajectorySource};
 use crate::error::{Result, SynthError};
-use crate::expert::{self, DriverStyle, FRAME_DT_S};
+use crate::expert::{self, DriverStyle, ExpertWorld, FRAME_DT_S};
 use crate::layout::{lay_out, obstacle_box, Streets};
 use crate::lidar::scan;
 use crate::light::{EgoAxes, Environment};
@@ -49,6 +49,9 @@ pub struct SequenceRenderer<'c> {
     pub world: World,
     /// The expert's labels of each frame, when it drove.
     pub expert: Option<Vec<ExpertRecord>>,
+    /// The lights and crossings the expert drove by, when it drove (a
+    /// closed-loop drive judges another driver by them).
+    pub expert_world: Option<ExpertWorld>,
     seed: u64,
     sun_azimuth: f32,
 }
@@ -112,6 +115,7 @@ impl<'c> SequenceRenderer<'c> {
         let mut layout = lay_out(streets, &keep_clear, &obstacles, &mut rng);
         let mut signals = Vec::new();
         let mut expert = None;
+        let mut expert_world = None;
         let mut agents = Vec::new();
         if let Some(plan) = plan {
             let road = &layout.roads.roads[0];
@@ -136,6 +140,7 @@ impl<'c> SequenceRenderer<'c> {
             layout.roads.paint = plan.paint;
             signals = plan.signals;
             expert = Some(drive.records);
+            expert_world = Some(plan.world);
         }
         let times: Vec<f32> = trajectory.times.iter().map(|&t| t as f32).collect();
         let ego = EgoTimeline {
@@ -163,6 +168,7 @@ impl<'c> SequenceRenderer<'c> {
             trajectory,
             world,
             expert,
+            expert_world,
             seed,
             sun_azimuth,
         })
@@ -185,7 +191,12 @@ impl<'c> SequenceRenderer<'c> {
     }
 
     pub fn environment(&self, index: usize) -> Environment {
-        let (rotation, translation) = world_from_ego(self.pose(index));
+        self.environment_at(index, self.pose(index))
+    }
+
+    /// The light and weather of frame `index` seen from `pose`.
+    pub fn environment_at(&self, index: usize, pose: &Pose) -> Environment {
+        let (rotation, translation) = world_from_ego(pose);
         let ego = EgoAxes {
             position: translation,
             forward: rotation.column(0).into_owned(),
@@ -217,28 +228,37 @@ impl<'c> SequenceRenderer<'c> {
 
     pub fn frame(&self, index: usize) -> FrameOutput {
         let scene = self.scene(index);
-        let env = self.environment(index);
         let pose = self.pose(index);
-        let frame_seed = hash(self.seed, index as u64, 0);
+        let (render, scan) = self.sensors_at(index, pose, &scene);
         FrameOutput {
-            render: render(
-                &self.camera,
-                &scene,
-                &env,
-                pose,
-                self.config.camera.noise,
-                hash(frame_seed, CAMERA_STREAM, 0),
-            ),
-            scan: scan(
-                &self.config.lidar,
-                &scene,
-                &env,
-                pose,
-                hash(frame_seed, LIDAR_STREAM, 0),
-            ),
+            render,
+            scan,
             bev: bev_grid(&scene, pose),
             record: self.record(index, &scene),
         }
+    }
+
+    /// The camera image and the scan of frame `index`'s scene, taken from
+    /// `pose` (the trajectory's, or a closed-loop driver's own).
+    pub fn sensors_at(&self, index: usize, pose: &Pose, scene: &FrameScene) -> (Render, Scan) {
+        let env = self.environment_at(index, pose);
+        let frame_seed = hash(self.seed, index as u64, 0);
+        let render = render(
+            &self.camera,
+            scene,
+            &env,
+            pose,
+            self.config.camera.noise,
+            hash(frame_seed, CAMERA_STREAM, 0),
+        );
+        let scan = scan(
+            &self.config.lidar,
+            scene,
+            &env,
+            pose,
+            hash(frame_seed, LIDAR_STREAM, 0),
+        );
+        (render, scan)
     }
 
     /// The KITTI sequence id of the source, for the sidecar.

@@ -341,7 +341,7 @@ impl Route {
 
 /// The Velodyne pose above ground point `p`: heading `heading`, level
 /// sideways, pitched with the road's `slope` (rise over run).
-fn velo_pose_on_ground(p: V3, heading: f32, slope: f32) -> Pose {
+pub fn velo_pose_on_ground(p: V3, heading: f32, slope: f32) -> Pose {
     let rotation = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), f64::from(heading))
         * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -f64::from(slope.atan()));
     Pose::from_parts(

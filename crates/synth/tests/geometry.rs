@@ -6,10 +6,9 @@
 
 use fusenav_synth::agents::Motion;
 use fusenav_synth::camera::world_from_ego;
-use fusenav_synth::expert::EGO_FRONT_M;
 use fusenav_synth::geometry::{Shape, V3};
 use fusenav_synth::materials::Material;
-use fusenav_synth::objects::AgentState;
+use fusenav_synth::objects::{ego_box, UprightBox};
 use fusenav_synth::road::Zone;
 use fusenav_synth::scene::ParkedCar;
 use fusenav_synth::{SequenceRenderer, SynthConfig};
@@ -36,65 +35,6 @@ fn renderers(config: &SynthConfig) -> Vec<SequenceRenderer<'_>> {
         .iter()
         .map(|s| SequenceRenderer::new(config, s).unwrap())
         .collect()
-}
-
-/// An upright box: centre, half extents, heading.
-#[derive(Clone, Copy, Debug)]
-struct UprightBox {
-    id: u32,
-    center: V3,
-    half: V3,
-    yaw: f32,
-}
-
-impl UprightBox {
-    fn parked(p: &ParkedCar) -> Self {
-        Self {
-            id: p.id,
-            center: p.center,
-            half: p.size / 2.0,
-            yaw: p.yaw,
-        }
-    }
-
-    fn agent(a: &AgentState) -> Self {
-        Self {
-            id: a.id,
-            center: a.center,
-            half: a.size / 2.0,
-            yaw: a.yaw,
-        }
-    }
-
-    fn corners(&self) -> [(f32, f32); 4] {
-        let (c, s) = (self.yaw.cos(), self.yaw.sin());
-        [(1.0, 1.0), (1.0, -1.0), (-1.0, -1.0), (-1.0, 1.0)].map(|(u, v)| {
-            let (u, v) = (u * self.half.x, v * self.half.y);
-            (self.center.x + c * u - s * v, self.center.y + s * u + c * v)
-        })
-    }
-
-    /// Separating axes in the ground plane, then the height intervals.
-    fn overlaps(&self, other: &UprightBox) -> bool {
-        let axes = |b: &UprightBox| {
-            let (c, s) = (b.yaw.cos(), b.yaw.sin());
-            [(c, s), (-s, c)]
-        };
-        let project = |b: &UprightBox, (ax, ay): (f32, f32)| {
-            let [(c, s), (nc, ns)] = axes(b);
-            let centre = b.center.x * ax + b.center.y * ay;
-            let reach = b.half.x * (c * ax + s * ay).abs() + b.half.y * (nc * ax + ns * ay).abs();
-            (centre - reach, centre + reach)
-        };
-        let apart_on = |axis| {
-            let ((a0, a1), (b0, b1)) = (project(self, axis), project(other, axis));
-            a1 < b0 || b1 < a0
-        };
-        let separated = axes(self).into_iter().chain(axes(other)).any(apart_on);
-        let heights_apart = self.center.z + self.half.z < other.center.z - other.half.z
-            || other.center.z + other.half.z < self.center.z - self.half.z;
-        !(separated || heights_apart)
-    }
 }
 
 /// Every pixel whose ray points below the horizon meets the ground or an
@@ -188,7 +128,7 @@ fn objects_rest_on_the_ground() {
     for renderer in renderers(&config) {
         let world = &renderer.world;
         let ground = |x: f32, y: f32| world.roads.height(x, y).0;
-        let mut boxes: Vec<UprightBox> = world.parked.iter().map(UprightBox::parked).collect();
+        let mut boxes: Vec<UprightBox> = world.parked.iter().map(ParkedCar::upright_box).collect();
         for frame in (0..renderer.len()).step_by(10) {
             boxes.extend(renderer.scene(frame).agents.iter().map(UprightBox::agent));
         }
@@ -246,19 +186,10 @@ fn no_two_objects_overlap() {
     let config = config();
     for renderer in renderers(&config) {
         let world = &renderer.world;
-        let parked: Vec<_> = world.parked.iter().map(UprightBox::parked).collect();
+        let parked: Vec<_> = world.parked.iter().map(ParkedCar::upright_box).collect();
         for frame in 0..renderer.len() {
             let scene = renderer.scene(frame);
-            let (rotation, translation) = world_from_ego(renderer.pose(frame));
-            let forward = rotation.column(0).into_owned();
-            let ego_half = V3::new(2.15, 0.9, 0.75);
-            let ego = UprightBox {
-                id: 0,
-                center: translation + forward * (EGO_FRONT_M - ego_half.x)
-                    - V3::new(0.0, 0.0, fusenav_core::nav::SENSOR_HEIGHT_M - ego_half.z),
-                half: ego_half,
-                yaw: forward.y.atan2(forward.x),
-            };
+            let ego = ego_box(renderer.pose(frame));
             // A centimetre of slack: people passing close are not inside each other.
             let moving = scene.agents.iter().map(|a| UprightBox {
                 half: a.size / 2.0 - V3::new(0.01, 0.01, 0.01),

@@ -192,7 +192,7 @@ fn write_config(config: &TrainConfig, options: &TrainOptions) -> Result<(), Trai
 }
 
 /// Adam with the recipe's weight decay and gradient clipping.
-fn new_optimizer(config: &TrainConfig) -> ModuleOptimizer {
+pub fn new_optimizer(config: &TrainConfig) -> ModuleOptimizer {
     let recipe = &config.recipe;
     AdamConfig::new()
         .with_weight_decay(Some(burn::optim::decay::WeightDecayConfig::new(

@@ -1,0 +1,81 @@
+//! Infractions, detected from the world's state at each step, and the
+//! CARLA leaderboard's penalty for each.
+
+use fusenav_kitti::sidecar::ObjectClass;
+use serde::Serialize;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Infraction {
+    CollisionPedestrian,
+    CollisionVehicle,
+    CollisionStatic,
+    RedLight,
+    /// The ego left the route by more than the deviation limit: the route ends.
+    RouteDeviation,
+    /// No progress for the blocking time: the route ends.
+    Blocked,
+    /// The route's time ran out.
+    Timeout,
+}
+
+impl Infraction {
+    pub const ALL: [Infraction; 7] = [
+        Infraction::CollisionPedestrian,
+        Infraction::CollisionVehicle,
+        Infraction::CollisionStatic,
+        Infraction::RedLight,
+        Infraction::RouteDeviation,
+        Infraction::Blocked,
+        Infraction::Timeout,
+    ];
+
+    /// The leaderboard's multiplicative penalty per event (route deviation,
+    /// blocking and timeouts end the route: their cost is the completion lost).
+    pub fn penalty(self) -> f64 {
+        match self {
+            Infraction::CollisionPedestrian => 0.50,
+            Infraction::CollisionVehicle => 0.60,
+            Infraction::CollisionStatic => 0.65,
+            Infraction::RedLight => 0.70,
+            Infraction::RouteDeviation | Infraction::Blocked | Infraction::Timeout => 1.0,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Infraction::CollisionPedestrian => "collision_pedestrian",
+            Infraction::CollisionVehicle => "collision_vehicle",
+            Infraction::CollisionStatic => "collision_static",
+            Infraction::RedLight => "red_light",
+            Infraction::RouteDeviation => "route_deviation",
+            Infraction::Blocked => "blocked",
+            Infraction::Timeout => "timeout",
+        }
+    }
+
+    /// A collision with an agent of `class` (a cyclist's bicycle is a
+    /// vehicle, as in CARLA).
+    pub fn collision_with(class: ObjectClass) -> Self {
+        match class {
+            ObjectClass::Pedestrian => Infraction::CollisionPedestrian,
+            ObjectClass::Car | ObjectClass::Cyclist => Infraction::CollisionVehicle,
+        }
+    }
+}
+
+/// One infraction: when, where along the route, and with what.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Event {
+    pub kind: Infraction,
+    pub step: usize,
+    pub time_s: f32,
+    pub route_m: f32,
+    /// The object hit, for collisions.
+    pub object: Option<u32>,
+}
+
+/// The product of the events' penalties.
+pub fn penalty(events: &[Event]) -> f64 {
+    events.iter().map(|e| e.kind.penalty()).product()
+}

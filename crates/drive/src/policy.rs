@@ -1,0 +1,146 @@
+//! Who drives: the privileged expert (its own plan in time), constant
+//! velocity (the floor), or a network that sees only the rendered camera
+//! image and scan, streamed with its temporal state and motion prior exactly
+//! as `fusenav run` streams a sequence.
+
+use burn::prelude::Device;
+use fusenav_core::nav::{Decision, Waypoints, WAYPOINTS, WAYPOINT_STRIDE};
+use fusenav_core::se3::relative;
+use fusenav_core::Pose;
+use fusenav_data::FrameData;
+use fusenav_kitti::calib::LEFT_COLOUR_CAMERA;
+use fusenav_kitti::Observation;
+use fusenav_model::Network;
+use fusenav_runtime::{NetworkInput, Policy, Preprocess, StreamingNetwork};
+use fusenav_synth::scene::FrameScene;
+use fusenav_synth::SequenceRenderer;
+
+use crate::controller::WAYPOINT_DT_S;
+use crate::DriveError;
+
+/// What a policy is told at a step besides the sensors.
+pub struct StepContext<'a> {
+    pub step: usize,
+    pub time_s: f32,
+    /// The ego's Velodyne pose in the world.
+    pub pose: Pose,
+    pub speed_m_s: f32,
+    pub yaw_rate_rad_s: f32,
+    /// The route 30 m ahead, ego frame: what a global planner gives.
+    pub goal: [f32; 2],
+    pub world: &'a SequenceRenderer<'a>,
+    pub scene: &'a FrameScene<'a>,
+}
+
+/// A plan, and what the network said of its sensors.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    pub waypoints: Waypoints,
+    pub fusion_weights: Option<[f32; 2]>,
+}
+
+pub trait DrivingPolicy {
+    fn name(&self) -> String;
+    fn plan(&mut self, context: &StepContext) -> Result<Plan, DriveError>;
+}
+
+/// The expert: its own drive of this route, time by time (privileged: it
+/// knows the future of every light and agent, which it planned around).
+pub struct Expert;
+
+impl DrivingPolicy for Expert {
+    fn name(&self) -> String {
+        "expert".into()
+    }
+
+    fn plan(&mut self, context: &StepContext) -> Result<Plan, DriveError> {
+        let poses = &context.world.trajectory.velo_poses;
+        let last = poses.len() - 1;
+        let waypoints = std::array::from_fn(|k| {
+            let target = &poses[(context.step + WAYPOINT_STRIDE * (k + 1)).min(last)];
+            let p = relative(&context.pose, target).translation.vector;
+            [p.x as f32, p.y as f32]
+        });
+        Ok(Plan {
+            waypoints,
+            fusion_weights: None,
+        })
+    }
+}
+
+/// Constant velocity: the ego's current speed and yaw rate, held.
+pub struct ConstantVelocity;
+
+impl DrivingPolicy for ConstantVelocity {
+    fn name(&self) -> String {
+        "cv".into()
+    }
+
+    fn plan(&mut self, context: &StepContext) -> Result<Plan, DriveError> {
+        Ok(Plan {
+            waypoints: arc(context.speed_m_s, context.yaw_rate_rad_s),
+            fusion_weights: None,
+        })
+    }
+}
+
+/// The points of a constant-speed, constant-turn-rate drive.
+pub fn arc(speed: f32, yaw_rate: f32) -> Waypoints {
+    let mut waypoints = [[0.0; 2]; WAYPOINTS];
+    let (mut x, mut y, mut yaw) = (0.0f32, 0.0f32, 0.0f32);
+    let substeps = 10;
+    let dt = WAYPOINT_DT_S / substeps as f32;
+    for w in &mut waypoints {
+        for _ in 0..substeps {
+            let mid = yaw + 0.5 * yaw_rate * dt;
+            x += speed * dt * mid.cos();
+            y += speed * dt * mid.sin();
+            yaw += yaw_rate * dt;
+        }
+        *w = [x, y];
+    }
+    waypoints
+}
+
+/// A trained network on the rendered sensors.
+pub struct NetworkDriver {
+    name: String,
+    input: NetworkInput,
+    network: StreamingNetwork,
+}
+
+impl NetworkDriver {
+    pub fn new(name: String, network: &Network, device: &Device) -> Self {
+        Self {
+            name,
+            input: NetworkInput::new(network, None),
+            network: StreamingNetwork::new(network, device),
+        }
+    }
+}
+
+impl DrivingPolicy for NetworkDriver {
+    fn name(&self) -> String {
+        self.name.clone()
+    }
+
+    fn plan(&mut self, context: &StepContext) -> Result<Plan, DriveError> {
+        let world = context.world;
+        let (render, scan) = world.sensors_at(context.step, &context.pose, context.scene);
+        let size = fusenav_core::ImageSize::new(render.image.width(), render.image.height());
+        let frame = FrameData {
+            index: context.step,
+            stamp_secs: f64::from(context.time_s),
+            image: Observation::Present(render.image),
+            scan: Observation::Present(scan),
+            projection: Some(world.calibration.projection(LEFT_COLOUR_CAMERA, size)),
+        };
+        let mut input = self.input.prepare(&frame).map_err(DriveError::Policy)?;
+        input.goal = context.goal;
+        let decision: Decision = self.network.step(input).map_err(DriveError::Policy)?;
+        Ok(Plan {
+            waypoints: decision.waypoints,
+            fusion_weights: decision.fusion_weights,
+        })
+    }
+}

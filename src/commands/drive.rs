@@ -1,0 +1,186 @@
+//! `fusenav drive`: closed-loop driving of held-out routes of the generated
+//! world by the expert, constant velocity or trained networks, scored as the
+//! CARLA leaderboard scores (`fusenav-drive`); a report, per-route JSON lines
+//! of every step, and the driven trajectories in KITTI's pose format.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use anyhow::Context;
+use fusenav_drive::infractions::Infraction;
+use fusenav_drive::policy::{ConstantVelocity, DrivingPolicy, Expert, NetworkDriver};
+use fusenav_drive::{drive, summarise, DriveOptions, RouteResult, Summary};
+use fusenav_model::Network;
+use fusenav_synth::SequenceRenderer;
+
+use super::DeviceArg;
+
+#[derive(clap::Args, Debug)]
+pub struct DriveArgs {
+    /// A checkpoint folder (e.g. models/full), `expert` or `cv`; repeat for several.
+    #[arg(long = "model", required = true)]
+    models: Vec<String>,
+    /// The routes: a generator config whose sequences are the routes, each
+    /// with its seed, light, weather and traffic schedule.
+    #[arg(long, default_value = "configs/drive_routes.toml")]
+    routes: PathBuf,
+    /// Only the routes with these ids.
+    #[arg(long, value_delimiter = ',')]
+    only: Vec<String>,
+    /// Report folder.
+    #[arg(long, default_value = "reports/drive")]
+    out: PathBuf,
+    #[command(flatten)]
+    device: DeviceArg,
+}
+
+fn policy(name: &str, device: &burn::prelude::Device) -> anyhow::Result<Box<dyn DrivingPolicy>> {
+    Ok(match name {
+        "expert" => Box::new(Expert),
+        "cv" => Box::new(ConstantVelocity),
+        dir => {
+            let path = super::resolve(std::path::Path::new(dir))?;
+            let network = Network::load(&path, device)
+                .with_context(|| format!("loading the model {}", path.display()))?;
+            Box::new(NetworkDriver::new(
+                dir.trim_end_matches('/').to_string(),
+                &network,
+                device,
+            ))
+        }
+    })
+}
+
+pub fn run(args: DriveArgs) -> anyhow::Result<()> {
+    let device = args.device.device()?;
+    let mut config = super::synth::load_config(&args.routes, None, true)?;
+    if !args.only.is_empty() {
+        config.sequences.retain(|s| args.only.contains(&s.id));
+        anyhow::ensure!(
+            !config.sequences.is_empty(),
+            "no route among {:?}",
+            args.only
+        );
+    }
+    let worlds = config
+        .sequences
+        .iter()
+        .map(|s| {
+            SequenceRenderer::new(&config, s).with_context(|| format!("building route {}", s.id))
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let mut summaries = Vec::new();
+    let mut all = Vec::new();
+    for name in &args.models {
+        let mut results = Vec::new();
+        for world in &worlds {
+            // A fresh policy a route: the temporal state starts anew.
+            let mut policy = policy(name, &device)?;
+            let result = drive(world, policy.as_mut(), DriveOptions::default())?;
+            println!(
+                "{:<14} route {:<4} {:>5.1} % of {:.0} m, penalty {:.2}, driving score {:5.1}  {:?}{}  ({} steps, {:.1} s)",
+                result.policy,
+                result.route,
+                result.completion,
+                result.length_m,
+                result.penalty,
+                result.driving_score,
+                result.end,
+                events_text(&result),
+                result.steps,
+                result.seconds
+            );
+            write_route(&args.out, &result)?;
+            results.push(result);
+        }
+        summaries.push(summarise(&results));
+        all.extend(results);
+    }
+    super::write_file(&args.out, "report.md", report(&summaries, &all).as_bytes())?;
+    let json = serde_json::json!({ "summaries": summaries, "routes": all });
+    super::write_file(&args.out, "report.json", &serde_json::to_vec_pretty(&json)?)?;
+    println!("report: {}", args.out.join("report.md").display());
+    Ok(())
+}
+
+fn events_text(result: &RouteResult) -> String {
+    let mut text = String::new();
+    for kind in Infraction::ALL {
+        let n = result.events.iter().filter(|e| e.kind == kind).count();
+        if n > 0 {
+            let _ = write!(text, " {}x{n}", kind.name());
+        }
+    }
+    text
+}
+
+/// `<out>/<policy>/<route>.jsonl` (one line a step) and `<route>.txt` (the
+/// Velodyne poses relative to the first, 12 numbers a line as KITTI writes poses).
+fn write_route(out: &std::path::Path, result: &RouteResult) -> anyhow::Result<()> {
+    let dir = out.join(result.policy.replace(['/', '\\'], "_"));
+    let mut lines = String::new();
+    for record in &result.records {
+        lines.push_str(&serde_json::to_string(record)?);
+        lines.push('\n');
+    }
+    super::write_file(&dir, &format!("{}.jsonl", result.route), lines.as_bytes())?;
+    let first = result.poses[0].inverse();
+    let poses: Vec<_> = result.poses.iter().map(|p| first * p).collect();
+    let text = fusenav_kitti::poses::poses_to_text(&poses);
+    super::write_file(&dir, &format!("{}.txt", result.route), text.as_bytes())?;
+    Ok(())
+}
+
+fn report(summaries: &[Summary], routes: &[RouteResult]) -> String {
+    let mut md = String::from(
+        "# Closed-loop driving (`fusenav drive`)\n\n\
+         Driving score = route completion x the product of the infractions' penalties \
+         (pedestrian 0.50, vehicle 0.60, static 0.65, red light 0.70), averaged over routes.\n\n\
+         | policy | routes | driving score | completion (%) | penalty | km | collisions / km | red lights / km | steps/s |\n\
+         |---|---|---|---|---|---|---|---|---|\n",
+    );
+    for s in summaries {
+        let per_km = |names: &[&str]| -> f64 {
+            s.per_km
+                .iter()
+                .filter(|(n, _)| names.contains(&n.as_str()))
+                .map(|(_, v)| v)
+                .sum()
+        };
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:.1} | {:.1} | {:.3} | {:.2} | {:.2} | {:.2} | {:.1} |",
+            s.policy,
+            s.routes,
+            s.driving_score,
+            s.completion,
+            s.penalty,
+            s.km,
+            per_km(&[
+                "collision_pedestrian",
+                "collision_vehicle",
+                "collision_static"
+            ]),
+            per_km(&["red_light"]),
+            s.steps_per_s
+        );
+    }
+    md.push_str(
+        "\n## Routes\n\n| policy | route | length (m) | completion (%) | penalty | driving score | end | infractions |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in routes {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:.0} | {:.1} | {:.2} | {:.1} | {:?} | {} |",
+            r.policy,
+            r.route,
+            r.length_m,
+            r.completion,
+            r.penalty,
+            r.driving_score,
+            r.end,
+            events_text(r).trim()
+        );
+    }
+    md
+}
