@@ -242,7 +242,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     // Load the model first: a missing or broken checkpoint fails before any long work.
     let needs = || {
         format!(
-            "the demo needs the shipped model at {} (train one with `fusenav train --config configs/shipped_full.toml`)",
+            "the demo needs the shipped model at {} (train one with `fusenav train --config configs/train_full.toml`)",
             args.model.display()
         )
     };

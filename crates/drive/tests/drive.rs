@@ -96,7 +96,12 @@ fn a_network_drives_from_the_rendered_sensors() {
     };
     let (a, b) = (run(), run());
     // Within its three seconds, or sooner off the road: it is untrained.
-    assert!(a.steps > 0 && a.steps <= 30, "{} steps, {:?}", a.steps, a.end);
+    assert!(
+        a.steps > 0 && a.steps <= 30,
+        "{} steps, {:?}",
+        a.steps,
+        a.end
+    );
     assert!(a.end != RouteEnd::Timeout || a.steps == 30);
     assert_eq!(a.poses, b.poses, "the same model and route drive the same");
     assert!(a.records.iter().all(|s| s.fusion_weights.is_some()));
