@@ -102,6 +102,26 @@ pub fn arc(speed: f32, yaw_rate: f32) -> Waypoints {
     waypoints
 }
 
+/// Frame `step` of the route as the sensors see it from `pose`: what a
+/// dataset frame read from disk holds (the camera image, the scan, the
+/// image's projection).
+pub fn sensor_frame(
+    world: &SequenceRenderer,
+    step: usize,
+    pose: &Pose,
+    scene: &FrameScene,
+) -> FrameData {
+    let (render, scan) = world.sensors_at(step, pose, scene);
+    let size = fusenav_core::ImageSize::new(render.image.width(), render.image.height());
+    FrameData {
+        index: step,
+        stamp_secs: f64::from(step as f32 * fusenav_synth::expert::FRAME_DT_S),
+        image: Observation::Present(render.image),
+        scan: Observation::Present(scan),
+        projection: Some(world.calibration.projection(LEFT_COLOUR_CAMERA, size)),
+    }
+}
+
 /// A trained network on the rendered sensors.
 pub struct NetworkDriver {
     name: String,
@@ -125,16 +145,7 @@ impl DrivingPolicy for NetworkDriver {
     }
 
     fn plan(&mut self, context: &StepContext) -> Result<Plan, DriveError> {
-        let world = context.world;
-        let (render, scan) = world.sensors_at(context.step, &context.pose, context.scene);
-        let size = fusenav_core::ImageSize::new(render.image.width(), render.image.height());
-        let frame = FrameData {
-            index: context.step,
-            stamp_secs: f64::from(context.time_s),
-            image: Observation::Present(render.image),
-            scan: Observation::Present(scan),
-            projection: Some(world.calibration.projection(LEFT_COLOUR_CAMERA, size)),
-        };
+        let frame = sensor_frame(context.world, context.step, &context.pose, context.scene);
         let mut input = self.input.prepare(&frame).map_err(DriveError::Policy)?;
         input.goal = context.goal;
         let decision: Decision = self.network.step(input).map_err(DriveError::Policy)?;

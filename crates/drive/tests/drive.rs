@@ -5,7 +5,7 @@
 
 use burn::prelude::Device;
 use fusenav_drive::infractions::Infraction;
-use fusenav_drive::policy::{ConstantVelocity, Expert, NetworkDriver};
+use fusenav_drive::policy::{sensor_frame, ConstantVelocity, Expert, NetworkDriver};
 use fusenav_drive::{drive, summarise, DriveOptions, RouteEnd};
 use fusenav_model::{ModelKind, Network};
 use fusenav_synth::{SequenceRenderer, SynthConfig};
@@ -106,4 +106,42 @@ fn a_network_drives_from_the_rendered_sensors() {
     assert_eq!(a.poses, b.poses, "the same model and route drive the same");
     assert!(a.records.iter().all(|s| s.fusion_weights.is_some()));
     assert!((0.0..=100.0).contains(&a.driving_score));
+}
+
+/// What a closed-loop network sees at the expert's own pose is what the
+/// dataset holds for that frame: the same image, the same scan (to the
+/// precision of the files), the same projection. So open-loop and
+/// closed-loop figures judge one input.
+#[test]
+fn the_sensors_at_the_experts_pose_are_the_dataset_frame() {
+    let mut config = routes();
+    config.sequences.truncate(1);
+    config.sequences[0].frames = 12;
+    let dir = tempfile::tempdir().unwrap();
+    fusenav_synth::generate(&config, dir.path(), &mut |_| {
+        std::ops::ControlFlow::Continue(())
+    })
+    .unwrap();
+    let world = SequenceRenderer::new(&config, &config.sequences[0]).unwrap();
+    let sequence =
+        fusenav_kitti::sequence::open_odometry_sequence(&dir.path().join("sequences/t0")).unwrap();
+    for k in [0, 5, 11] {
+        let (disk, faults) = fusenav_runtime::pipeline::read_frame(&sequence, k);
+        assert!(faults.is_empty(), "{faults:?}");
+        let live = sensor_frame(&world, k, world.pose(k), &world.scene(k));
+        assert_eq!(live.image, disk.image, "frame {k}: the image");
+        let (a, b) = (live.scan.present().unwrap(), disk.scan.present().unwrap());
+        assert_eq!(a.points.len(), b.points.len(), "frame {k}");
+        for (p, q) in a.points.iter().zip(&b.points) {
+            let apart = (p.x - q.x)
+                .abs()
+                .max((p.y - q.y).abs())
+                .max((p.z - q.z).abs());
+            assert!(apart < 1e-5 && (p.reflectance - q.reflectance).abs() < 1e-6);
+        }
+        let (pa, pb) = (live.projection.unwrap(), disk.projection.unwrap());
+        assert_eq!(pa.size, pb.size);
+        let worst = (pa.pixel_from_velo - pb.pixel_from_velo).abs().max();
+        assert!(worst < 1e-3, "frame {k}: projections differ by {worst}");
+    }
 }
