@@ -236,6 +236,51 @@ fn memory_study(
         .unwrap_or_default())
 }
 
+/// Closed-loop drives of held-out routes (`configs/drive_routes.toml`) by
+/// the expert and the shipped model: one route with `quick`, two without.
+fn closed_loop(model: &Model, quick: bool, out: &Path, device: &Device) -> anyhow::Result<String> {
+    use fusenav_drive::policy::{DrivingPolicy, Expert, NetworkDriver};
+    let Model::Network(network) = model else {
+        anyhow::bail!("the demo's first model is a network");
+    };
+    let routes: Vec<String> = if quick {
+        vec!["r0".into()]
+    } else {
+        vec!["r0".into(), "r2".into()]
+    };
+    let config = super::drive::routes_config(Path::new("configs/drive_routes.toml"), &routes)?;
+    let worlds = super::drive::worlds(&config)?;
+    println!("closed-loop driving: routes {}", routes.join(", "));
+    let expert = super::drive::drive_all(
+        &mut || Ok(Box::new(Expert) as Box<dyn DrivingPolicy>),
+        &worlds,
+        out,
+    )?;
+    let full = super::drive::drive_all(
+        &mut || {
+            Ok(Box::new(NetworkDriver::new("full".into(), network, device))
+                as Box<dyn DrivingPolicy>)
+        },
+        &worlds,
+        out,
+    )?;
+    let summaries = [
+        fusenav_drive::summarise(&expert),
+        fusenav_drive::summarise(&full),
+    ];
+    let routes: Vec<_> = expert.into_iter().chain(full).collect();
+    super::drive::write_report(out, &summaries, &routes)?;
+    println!(
+        "driving score: expert {:.1}, full {:.1}",
+        summaries[0].driving_score, summaries[1].driving_score
+    );
+    let table = super::drive::report(&summaries, &routes);
+    Ok(format!(
+        "## Closed-loop driving (measured)\n\n{}\nSee drive/ and docs/driving.md.\n",
+        table.trim_start_matches("# Closed-loop driving (`fusenav drive`)\n\n")
+    ))
+}
+
 pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
     let device = &args.device.device()?;
@@ -349,6 +394,8 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         md,
         "## Memory (paper Fig. 4, measured)\n\nThe full model's streaming step on the first test frame; also in memory.md / memory.json.\n\n{memory}\n![memory](memory.png)\n"
     );
+    let driving = closed_loop(&models[0], args.quick, &args.out.join("drive"), device)?;
+    let _ = writeln!(md, "{driving}");
     let _ = writeln!(md, "Finished in {:.0} s.", started.elapsed().as_secs_f64());
     println!("\n{}", table_one(&results, &untrained));
     println!("quoted from the paper:\n{PAPER_TABLE_I}");

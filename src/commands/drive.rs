@@ -11,7 +11,7 @@ use fusenav_drive::infractions::Infraction;
 use fusenav_drive::policy::{ConstantVelocity, DrivingPolicy, Expert, NetworkDriver};
 use fusenav_drive::{drive, summarise, DriveOptions, RouteResult, Summary};
 use fusenav_model::Network;
-use fusenav_synth::SequenceRenderer;
+use fusenav_synth::{SequenceRenderer, SynthConfig};
 
 use super::DeviceArg;
 
@@ -53,53 +53,80 @@ fn policy(name: &str, device: &burn::prelude::Device) -> anyhow::Result<Box<dyn 
 
 pub fn run(args: DriveArgs) -> anyhow::Result<()> {
     let device = args.device.device()?;
-    let mut config = super::synth::load_config(&args.routes, None, true)?;
-    if !args.only.is_empty() {
-        config.sequences.retain(|s| args.only.contains(&s.id));
-        anyhow::ensure!(
-            !config.sequences.is_empty(),
-            "no route among {:?}",
-            args.only
-        );
-    }
-    let worlds = config
-        .sequences
-        .iter()
-        .map(|s| {
-            SequenceRenderer::new(&config, s).with_context(|| format!("building route {}", s.id))
-        })
-        .collect::<anyhow::Result<Vec<_>>>()?;
+    let config = routes_config(&args.routes, &args.only)?;
+    let worlds = worlds(&config)?;
     let mut summaries = Vec::new();
     let mut all = Vec::new();
     for name in &args.models {
-        let mut results = Vec::new();
-        for world in &worlds {
-            // A fresh policy a route: the temporal state starts anew.
-            let mut policy = policy(name, &device)?;
-            let result = drive(world, policy.as_mut(), DriveOptions::default())?;
-            println!(
-                "{:<14} route {:<4} {:>5.1} % of {:.0} m, penalty {:.2}, driving score {:5.1}  {:?}{}  ({} steps, {:.1} s)",
-                result.policy,
-                result.route,
-                result.completion,
-                result.length_m,
-                result.penalty,
-                result.driving_score,
-                result.end,
-                events_text(&result),
-                result.steps,
-                result.seconds
-            );
-            write_route(&args.out, &result)?;
-            results.push(result);
-        }
+        let results = drive_all(&mut || policy(name, &device), &worlds, &args.out)?;
         summaries.push(summarise(&results));
         all.extend(results);
     }
-    super::write_file(&args.out, "report.md", report(&summaries, &all).as_bytes())?;
-    let json = serde_json::json!({ "summaries": summaries, "routes": all });
-    super::write_file(&args.out, "report.json", &serde_json::to_vec_pretty(&json)?)?;
+    write_report(&args.out, &summaries, &all)?;
     println!("report: {}", args.out.join("report.md").display());
+    Ok(())
+}
+
+/// The routes config (found as inputs are), with only the routes named in
+/// `only` where it names any.
+pub fn routes_config(path: &std::path::Path, only: &[String]) -> anyhow::Result<SynthConfig> {
+    let mut config = super::synth::load_config(path, None, true)?;
+    if !only.is_empty() {
+        config.sequences.retain(|s| only.contains(&s.id));
+        anyhow::ensure!(!config.sequences.is_empty(), "no route among {only:?}");
+    }
+    Ok(config)
+}
+
+pub fn worlds(config: &SynthConfig) -> anyhow::Result<Vec<SequenceRenderer<'_>>> {
+    config
+        .sequences
+        .iter()
+        .map(|s| {
+            SequenceRenderer::new(config, s).with_context(|| format!("building route {}", s.id))
+        })
+        .collect()
+}
+
+/// Each route driven by a fresh policy from `make` (the temporal state
+/// starts anew), printed as it ends and logged under `out`.
+pub fn drive_all(
+    make: &mut dyn FnMut() -> anyhow::Result<Box<dyn DrivingPolicy>>,
+    worlds: &[SequenceRenderer],
+    out: &std::path::Path,
+) -> anyhow::Result<Vec<RouteResult>> {
+    let mut results = Vec::new();
+    for world in worlds {
+        let mut policy = make()?;
+        let result = drive(world, policy.as_mut(), DriveOptions::default())?;
+        println!(
+            "{:<14} route {:<4} {:>5.1} % of {:.0} m, penalty {:.2}, driving score {:5.1}  {:?}{}  ({} steps, {:.1} s)",
+            result.policy,
+            result.route,
+            result.completion,
+            result.length_m,
+            result.penalty,
+            result.driving_score,
+            result.end,
+            events_text(&result),
+            result.steps,
+            result.seconds
+        );
+        write_route(out, &result)?;
+        results.push(result);
+    }
+    Ok(results)
+}
+
+/// `report.md` and `report.json` in `out`.
+pub fn write_report(
+    out: &std::path::Path,
+    summaries: &[Summary],
+    routes: &[RouteResult],
+) -> anyhow::Result<()> {
+    super::write_file(out, "report.md", report(summaries, routes).as_bytes())?;
+    let json = serde_json::json!({ "summaries": summaries, "routes": routes });
+    super::write_file(out, "report.json", &serde_json::to_vec_pretty(&json)?)?;
     Ok(())
 }
 
@@ -131,7 +158,8 @@ fn write_route(out: &std::path::Path, result: &RouteResult) -> anyhow::Result<()
     Ok(())
 }
 
-fn report(summaries: &[Summary], routes: &[RouteResult]) -> String {
+/// The summary table and the per-route table, in Markdown.
+pub fn report(summaries: &[Summary], routes: &[RouteResult]) -> String {
     let mut md = String::from(
         "# Closed-loop driving (`fusenav drive`)\n\n\
          Driving score = route completion x the product of the infractions' penalties \
