@@ -13,7 +13,11 @@ use std::time::{Duration, Instant};
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::prelude::*;
 use fusenav_model::Network;
-use fusenav_synth::{SequenceConfig, SynthConfig, TrajectorySource};
+
+// The training tests' tiny generated dataset (three procedural sequences of
+// 27 frames; its CONFIG below splits them as those tests do).
+#[path = "../crates/train/tests/common/mod.rs"]
+mod common;
 
 const CONFIG: &str = r#"
 [model]
@@ -30,25 +34,6 @@ max_epochs = 3
 warmup_steps = 2
 workers = 1
 "#;
-
-/// Three procedural sequences of 27 frames (4 samples each) at a quarter of
-/// the camera's resolution.
-fn tiny_dataset(root: &Path) {
-    let mut config = SynthConfig::default();
-    config.camera.scale = 0.25;
-    config.lidar.beams = 16;
-    config.lidar.azimuth_steps = 256;
-    config.sequences = ["00", "01", "02"]
-        .iter()
-        .map(|id| SequenceConfig {
-            id: id.to_string(),
-            source: TrajectorySource::Procedural,
-            frames: 27,
-            ..SequenceConfig::default()
-        })
-        .collect();
-    fusenav_synth::generate(&config, root, &mut |_| std::ops::ControlFlow::Continue(())).unwrap();
-}
 
 /// `fusenav train` of the tiny config into `run`, on one thread so that
 /// every reduction runs in one order.
@@ -132,7 +117,7 @@ fn losses(run: &Path) -> Vec<(u64, u64)> {
 #[test]
 fn a_killed_run_resumes_to_the_same_weights() {
     let dir = tempfile::tempdir().unwrap();
-    tiny_dataset(&dir.path().join("data"));
+    common::tiny_dataset(&dir.path().join("data"));
     std::fs::write(dir.path().join("tiny.toml"), CONFIG).unwrap();
     let (whole, killed) = (dir.path().join("whole"), dir.path().join("killed"));
 

@@ -240,19 +240,11 @@ pub fn drive(
             .is_none_or(|q| q.zone != Zone::Asphalt);
         // The plan and the controls.
         let goal_point = road.sample(s + GOAL_AHEAD_M).0;
-        let local = fusenav_core::se3::relative(
-            &pose,
-            &Pose::from_parts(
-                nalgebra::Translation3::new(
-                    f64::from(goal_point.x),
-                    f64::from(goal_point.y),
-                    pose.translation.z,
-                ),
-                pose.rotation,
-            ),
-        )
-        .translation
-        .vector;
+        let local = pose.inverse_transform_point(&nalgebra::Point3::new(
+            f64::from(goal_point.x),
+            f64::from(goal_point.y),
+            pose.translation.z,
+        ));
         let yaw_rate = (car.yaw - last_yaw) / FRAME_DT_S;
         last_yaw = car.yaw;
         let plan = policy.plan(&StepContext {
