@@ -106,8 +106,13 @@ fn train_step(args: &TrainStepArgs, threads: usize) -> anyhow::Result<()> {
     let batch_size = args.batch.unwrap_or(config.recipe.batch_size).max(1);
     let device = super::device("cpu")?.autodiff();
     let model = &config.model;
-    let mut network =
-        fusenav_model::Network::new(model.kind, &model.variant, model.motion_prior, &device)?;
+    let mut network = fusenav_model::Network::new(
+        model.kind,
+        &model.variant,
+        model.motion_prior,
+        model.motion_history,
+        &device,
+    )?;
     let steps = network.steps();
     let (root, drive) = fixture_drive()?;
     let calib = read_raw_calib(&root)?;
@@ -131,7 +136,12 @@ fn train_step(args: &TrainStepArgs, threads: usize) -> anyhow::Result<()> {
         input: NavSample {
             frames,
             goal: [30.0, 2.0],
-            motion_prior: Some([1.0, 0.0, 0.0, 0.0, 0.0, 0.01]),
+            // Accelerating and turning in: every motion feature is read.
+            motions: [
+                Some([1.0, 0.0, 0.0, 0.0, 0.0, 0.01]),
+                Some([0.99, 0.0, 0.0, 0.0, 0.0, 0.009]),
+                Some([0.98, 0.0, 0.0, 0.0, 0.0, 0.008]),
+            ],
         },
         targets: TargetData {
             waypoints: std::array::from_fn(|i| [1.0 * (i + 1) as f32, 0.05 * i as f32]),
@@ -223,7 +233,7 @@ pub fn summarize_variants(
                 frames: vec![frame],
                 goal: [30.0, 0.0],
                 // One scan, nothing to register: the head's cost is the same.
-                motion_prior: None,
+                motions: Default::default(),
             }],
             device,
         )?;

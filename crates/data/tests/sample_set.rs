@@ -81,3 +81,42 @@ fn the_loader_gives_the_same_augmented_samples_whatever_the_threads() {
     );
     assert_eq!(one, run(3));
 }
+
+/// The temporal-misalignment corruptions read late frames: with the camera
+/// 3 frames late, frame k's image is frame k - 3's (frame 0's before the
+/// stream starts) and its scan its own; the LiDAR late likewise.
+#[test]
+fn delayed_loads_read_the_late_stream_and_only_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = build(dir.path());
+    let set = open(&seq);
+    let sequence = open_odometry_sequence(&seq).unwrap();
+    let image = |k: usize| sequence.read_image(k).unwrap();
+    let scan = |k: usize| sequence.read_scan(k).unwrap();
+    // The fixture's frames differ, so reading the wrong one would show.
+    assert_ne!(image(5), image(2));
+    assert_ne!(scan(5), scan(3));
+    for (camera_delay, lidar_delay) in [(3, 0), (0, 2), (1, 4)] {
+        // Sample 3 is frame 6, its history frames 3..=6.
+        let sample = set.load_delayed(3, camera_delay, lidar_delay).unwrap();
+        assert_eq!(sample.frame, 6);
+        for frame in &sample.history {
+            let k = frame.index;
+            assert_eq!(
+                frame.image,
+                image(k.saturating_sub(camera_delay)),
+                "image of {k}"
+            );
+            assert_eq!(
+                frame.scan,
+                scan(k.saturating_sub(lidar_delay)),
+                "scan of {k}"
+            );
+        }
+        assert_eq!(
+            sample.targets,
+            set.load(3).unwrap().targets,
+            "targets stay on time"
+        );
+    }
+}

@@ -85,7 +85,14 @@ fn a_network_drives_from_the_rendered_sensors() {
     let config = routes();
     let world = SequenceRenderer::new(&config, &config.sequences[1]).unwrap();
     let device = Device::flex();
-    let network = Network::new(ModelKind::Fusion, "full", true, &device).unwrap();
+    let network = Network::new(
+        ModelKind::Fusion,
+        "full",
+        true,
+        fusenav_model::prior::MOTIONS,
+        &device,
+    )
+    .unwrap();
     let run = || {
         let mut driver = NetworkDriver::new("untrained".into(), &network, &device);
         // Three seconds of driving: an untrained network may just stand.

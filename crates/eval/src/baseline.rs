@@ -1,5 +1,7 @@
 //! Non-learned baselines.
 //! - Constant velocity repeats the last observed motion: speed and turn rate.
+//! - Constant acceleration also keeps the last change of speed (down to a
+//!   stop): the floor for a model that reads the motion history.
 //! - Goal arc keeps its speed along the arc to the goal point (the route).
 //! - The oracle drives by the generator's expert rules from the expert's
 //!   labelled state of the current frame (its speed, the road's speed, the
@@ -7,12 +9,12 @@
 //!   privileged perception and no knowledge of future events. It shows
 //!   the ceiling that perception must reach.
 //!
-//! Constant velocity and goal arc see ground-truth past motion (which no
+//! Constant velocity, constant acceleration and goal arc see ground-truth past motion (which no
 //! network input holds), so they are strong references for short horizons:
 //! a learned model that cannot beat them has not learned to navigate.
 
 use fusenav_core::route::{arc_positions, curvature_to};
-use fusenav_core::se3::repeated_positions;
+use fusenav_core::se3::{repeated_positions, Pose};
 use fusenav_data::targets::{
     pose_from_relative_vector, relative_pose_vector, COMMAND_HORIZON, WAYPOINTS, WAYPOINT_STRIDE,
 };
@@ -26,13 +28,15 @@ use fusenav_kitti::sidecar::{ExpertRecord, ROAD_AHEAD_STEP_M};
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Baseline {
     ConstantVelocity,
+    ConstantAcceleration,
     GoalArc,
     Oracle,
 }
 
 impl Baseline {
-    pub const ALL: [Baseline; 3] = [
+    pub const ALL: [Baseline; 4] = [
         Baseline::ConstantVelocity,
+        Baseline::ConstantAcceleration,
         Baseline::GoalArc,
         Baseline::Oracle,
     ];
@@ -41,6 +45,7 @@ impl Baseline {
     pub fn key(self) -> &'static str {
         match self {
             Baseline::ConstantVelocity => "cv",
+            Baseline::ConstantAcceleration => "ca",
             Baseline::GoalArc => "arc",
             Baseline::Oracle => "oracle",
         }
@@ -78,6 +83,28 @@ impl Baseline {
                 repeated_positions(&step, WAYPOINT_STRIDE, WAYPOINTS),
                 fusenav_core::se3::yaw(&step).to_degrees() * horizon,
             ),
+            (Baseline::ConstantAcceleration, _) => {
+                let previous_speed = pose_from_relative_vector(&before)
+                    .translation
+                    .vector
+                    .xy()
+                    .norm();
+                let change = speed - previous_speed;
+                let travel: f64 = (1..=COMMAND_HORIZON)
+                    .map(|k| (speed + k as f64 * change).max(0.0))
+                    .sum();
+                // The command reads the distance over its horizon: the
+                // constant-velocity one scaled to the accelerated travel.
+                let scale = if speed > 0.0 {
+                    travel / (speed * horizon)
+                } else {
+                    0.0
+                };
+                (
+                    accelerated_positions(&step, change),
+                    fusenav_core::se3::yaw(&step).to_degrees() * horizon * scale.min(1.0),
+                )
+            }
             (Baseline::GoalArc, _) => {
                 let goal = sample.targets.goal;
                 (
@@ -95,6 +122,29 @@ impl Baseline {
             fusion_weights: None,
         }
     }
+}
+
+/// The positions at the waypoints' frames of repeating `step` with its
+/// length changed by `change` metres each frame (down to a stop).
+fn accelerated_positions(step: &Pose, change: f64) -> Vec<[f32; 2]> {
+    let length = step.translation.vector.norm();
+    let mut pose = Pose::identity();
+    let mut positions = Vec::with_capacity(WAYPOINTS);
+    for frame in 1..=WAYPOINTS * WAYPOINT_STRIDE {
+        let scale = if length > 0.0 {
+            ((length + frame as f64 * change) / length).max(0.0)
+        } else {
+            0.0
+        };
+        let mut scaled = *step;
+        scaled.translation.vector *= scale;
+        pose *= scaled;
+        if frame % WAYPOINT_STRIDE == 0 {
+            let p = pose.translation.vector;
+            positions.push([p.x as f32, p.y as f32]);
+        }
+    }
+    positions
 }
 
 /// Simulation steps of the oracle per frame, as the expert's.
@@ -198,6 +248,7 @@ impl Predictor for Baseline {
     fn name(&self) -> String {
         match self {
             Baseline::ConstantVelocity => "constant velocity".into(),
+            Baseline::ConstantAcceleration => "constant acceleration".into(),
             Baseline::GoalArc => "goal arc".into(),
             Baseline::Oracle => "oracle".into(),
         }
@@ -209,5 +260,31 @@ impl Predictor for Baseline {
 
     fn batch_size(&self) -> usize {
         64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn constant_acceleration_keeps_the_change_of_speed_down_to_a_stop() {
+        let step = pose_from_relative_vector(&[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        let speeding_up = accelerated_positions(&step, 0.1);
+        for (k, p) in speeding_up.iter().enumerate() {
+            let frames = 2 * (k + 1);
+            let travel: f64 = (1..=frames).map(|j| 1.0 + 0.1 * j as f64).sum();
+            assert!(
+                (f64::from(p[0]) - travel).abs() < 1e-4,
+                "{k}: {p:?} against {travel}"
+            );
+            assert!(p[1].abs() < 1e-6);
+        }
+        // 0.7, 0.4, 0.1 m, then stopped.
+        let braking = accelerated_positions(&step, -0.3);
+        assert!(
+            braking[1..].iter().all(|p| (p[0] - 1.2).abs() < 1e-5),
+            "{braking:?}"
+        );
     }
 }

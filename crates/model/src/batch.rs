@@ -3,7 +3,7 @@
 //! motion priors into [`PriorTensors`].
 
 use burn::prelude::*;
-use fusenav_core::nav::{RelativePose, BEV};
+use fusenav_core::nav::BEV;
 use fusenav_points::{
     BEV_HISTOGRAM_CHANNELS, GEOMETRY_FEATURES, IMAGE_QUALITY_FEATURES, LIDAR_QUALITY_FEATURES,
     POINT_FEATURES,
@@ -11,7 +11,7 @@ use fusenav_points::{
 
 use crate::error::ModelError;
 use crate::input::{FrameInput, NavSample, IMAGE_HEIGHT, IMAGE_WIDTH};
-use crate::prior::PriorTensors;
+use crate::prior::{Motions, PriorTensors};
 
 /// One set-abstraction level of every frame.
 #[derive(Clone, Debug)]
@@ -77,13 +77,13 @@ impl NavBatch {
         }
         let frames: Vec<&FrameInput> = samples.iter().flat_map(|s| &s.frames).collect();
         let goal: Vec<f32> = samples.iter().flat_map(|s| s.goal).collect();
-        let priors: Vec<Option<RelativePose>> = samples.iter().map(|s| s.motion_prior).collect();
+        let motions: Vec<Motions> = samples.iter().map(|s| s.motions).collect();
         Ok(Self {
             frames: FrameTensors::from_frames(&frames, device)?,
             batch: samples.len(),
             steps,
             goal: Tensor::from_data(TensorData::new(goal, [samples.len(), 2]), device),
-            prior: PriorTensors::new(&priors, device),
+            prior: PriorTensors::new(&motions, device),
         })
     }
 

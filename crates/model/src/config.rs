@@ -8,6 +8,7 @@ use crate::fusion::FusionConfig;
 use crate::head::HeadConfig;
 use crate::image_branch::ImageBranchConfig;
 use crate::point_branch::PointBranchConfig;
+use crate::prior::MOTIONS;
 use crate::temporal::TemporalConfig;
 
 #[derive(Config, Debug)]
@@ -33,6 +34,19 @@ pub struct FusionNetConfig {
     /// Whether the head reads the LiDAR motion prior (with the LiDAR branch only).
     #[config(default = true)]
     pub motion_prior: bool,
+    /// How many motions the head reads (1..=[`MOTIONS`]): the prior, then
+    /// the changes of motion over the frames before; None reads the prior
+    /// only, as the checkpoints written before this field.
+    pub motion_history: Option<usize>,
+}
+
+/// The motions a network of `motion_history` reads.
+pub(crate) fn motions_read(motion_history: Option<usize>) -> usize {
+    motion_history.unwrap_or(1)
+}
+
+pub(crate) fn check_motion_history(motion_history: Option<usize>) -> Result<(), ModelError> {
+    check_sizes(&[("motion_history", motions_read(motion_history))], MOTIONS)
 }
 
 /// The widest layer (channels, feature, hidden and feed-forward sizes, head
@@ -196,6 +210,7 @@ impl FusionNetConfig {
                 "temporal steps and BEV channels must be positive".into(),
             ));
         }
+        check_motion_history(self.motion_history)?;
         p.preprocess_config().validate()?;
         Ok(())
     }

@@ -19,9 +19,7 @@ use burn::tensor::activation::relu;
 use fusenav_core::nav::{BEV, BEV_CLASSES, COMMANDS, POSE_DOF, WAYPOINTS};
 
 use crate::blocks::{ConvNorm, ConvNormConfig, Mlp, MlpConfig};
-use crate::prior::{
-    pose_on_prior, prior_features, waypoints_on_prior, PriorTensors, PRIOR_FEATURES,
-};
+use crate::prior::{pose_on_prior, prior_features, prior_width, waypoints_on_prior, PriorTensors};
 
 /// Goals are about 30 m away (docs/targets.md): this scales them to about 1.
 pub(crate) const GOAL_SCALE_M: f64 = 30.0;
@@ -72,19 +70,24 @@ pub struct HeadOutput {
 
 impl HeadConfig {
     /// `dim`: width of the fused features; `context_dim`: of the temporal
-    /// context, if any; `prior`: whether it reads the motion prior.
+    /// context, if any; `motions`: how many of the motions
+    /// ([`crate::prior::MOTIONS`]) it reads, if it reads the motion prior.
     pub fn init(
         &self,
         dim: usize,
         context_dim: Option<usize>,
-        prior: bool,
+        motions: Option<usize>,
         device: &Device,
     ) -> DecisionHead {
-        let prior_dim = if prior { PRIOR_EMBEDDING } else { 0 };
+        let prior_dim = if motions.is_some() {
+            PRIOR_EMBEDDING
+        } else {
+            0
+        };
         let input = dim + context_dim.unwrap_or(0) + 2 + prior_dim;
         let linear = |o: usize| LinearConfig::new(self.hidden, o).init(device);
         DecisionHead {
-            prior: prior.then(|| LinearConfig::new(PRIOR_FEATURES, PRIOR_EMBEDDING).init(device)),
+            prior: motions.map(|m| LinearConfig::new(prior_width(m), PRIOR_EMBEDDING).init(device)),
             trunk: MlpConfig::new(vec![input, self.hidden, self.hidden]).init(device),
             waypoints: WaypointDecoder::new(self.hidden, device),
             command: linear(COMMANDS),
@@ -114,7 +117,9 @@ impl DecisionHead {
         inputs.extend(context);
         inputs.push(goal.clone());
         let prior = self.prior.as_ref().map(|embed| {
-            inputs.push(relu(embed.forward(prior_features(prior))));
+            // The embedding reads as many motions as it was built for.
+            let [width, _] = embed.weight.dims();
+            inputs.push(relu(embed.forward(prior_features(prior, width))));
             prior
         });
         let trunk = self.trunk.forward(Tensor::cat(inputs, 1)); // [B, hidden]

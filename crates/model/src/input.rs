@@ -3,7 +3,6 @@
 //! inference sample of `T` frames with its goal and motion prior
 //! ([`NavSample`]); `batch` turns samples into tensors.
 
-use fusenav_core::nav::RelativePose;
 use fusenav_core::{ImageSize, Projection};
 use fusenav_data::{FrameData, SampleData};
 use fusenav_kitti::Scan;
@@ -13,7 +12,7 @@ use fusenav_points::{
 use image::RgbImage;
 
 use crate::error::ModelError;
-use crate::prior::motion_prior;
+use crate::prior::{window_motions, Motions};
 
 pub const IMAGE_WIDTH: usize = 416;
 pub const IMAGE_HEIGHT: usize = 128;
@@ -133,21 +132,22 @@ fn normalise(image: &RgbImage) -> Vec<f32> {
 }
 
 /// `T` consecutive frames (oldest first), the goal in the ego frame of the
-/// last and the motion prior of the last.
+/// last and the motions into the last frames.
 #[derive(Clone, Debug)]
 pub struct NavSample {
     pub frames: Vec<FrameInput>,
     /// Ego `(x, y)` metres.
     pub goal: [f32; 2],
-    /// The LiDAR odometry of the last frame ([`motion_prior`]), None where
-    /// it has none (first frame, a scan missing, no match).
-    pub motion_prior: Option<RelativePose>,
+    /// The LiDAR odometry of the last frames, newest first ([`Motions`]):
+    /// `[0]` the motion prior; None where a frame has none (the first, a
+    /// scan missing, no match).
+    pub motions: Motions,
 }
 
 impl NavSample {
     /// The network input of a sample: its last `steps` frames prepared as
     /// the runtime prepares a streamed frame, the goal of its targets, and
-    /// the motion prior of its last two scans.
+    /// the motions between its scans ([`window_motions`]).
     pub fn from_sample(
         sample: &SampleData,
         steps: usize,
@@ -165,18 +165,11 @@ impl NavSample {
                 FrameInput::from_frame(frame, preprocess_config).map_err(|e| frame_error(frame, e))
             })
             .collect::<Result<_, _>>()?;
-        let motion_prior = match &sample.history[..] {
-            [.., previous, current] => motion_prior(
-                previous.scan.present(),
-                current.scan.present(),
-                &preprocess_config.registration,
-            ),
-            _ => None,
-        };
+        let scans: Vec<_> = sample.history.iter().map(|f| f.scan.present()).collect();
         Ok(Self {
             frames,
             goal: sample.targets.goal,
-            motion_prior,
+            motions: window_motions(&scans, &preprocess_config.registration),
         })
     }
 }

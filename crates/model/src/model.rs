@@ -6,7 +6,7 @@
 use burn::prelude::*;
 
 use crate::batch::{FrameTensors, NavBatch};
-use crate::config::FusionNetConfig;
+use crate::config::{motions_read, FusionNetConfig};
 use crate::error::ModelError;
 use crate::fusion::{BranchDims, CrossModalFusion, FusedFrame};
 use crate::head::DecisionHead;
@@ -51,7 +51,8 @@ impl FusionNetConfig {
             head: self.head.init(
                 dim,
                 self.temporal_module.then_some(dim),
-                self.uses_motion_prior(),
+                self.uses_motion_prior()
+                    .then(|| motions_read(self.motion_history)),
                 device,
             ),
         })

@@ -71,11 +71,13 @@ fn variant_named(name: &str) -> Result<Variant, ModelError> {
 
 impl Network {
     /// A freshly initialised network; `variant` and `motion_prior` apply to
-    /// the fusion network only.
+    /// the fusion network only, `motion_history` (how many motions it
+    /// reads, [`crate::prior::MOTIONS`] at most) to both.
     pub fn new(
         kind: ModelKind,
         variant: &str,
         motion_prior: bool,
+        motion_history: usize,
         device: &Device,
     ) -> Result<Self, ModelError> {
         Ok(match kind {
@@ -83,6 +85,7 @@ impl Network {
                 let variant = variant_named(variant)?;
                 let config = FusionNetConfig {
                     motion_prior,
+                    motion_history: Some(motion_history),
                     ..FusionNetConfig::variant(variant)
                 };
                 Network::Fusion {
@@ -92,7 +95,7 @@ impl Network {
                 }
             }
             ModelKind::Transfuser => {
-                let config = TransFuserConfig::new();
+                let config = TransFuserConfig::new().with_motion_history(Some(motion_history));
                 config.validate()?;
                 Network::Transfuser {
                     model: config.init(device),

@@ -17,8 +17,22 @@ const POSE_CORRECTION: f32 = 0.1;
 /// Scales of the prior as a head input: about a frame's travel and turn.
 const PRIOR_TRANSLATION_M: f32 = 2.0;
 const PRIOR_ROTATION_RAD: f32 = 0.05;
-/// Width of [`prior_features`].
-pub const PRIOR_FEATURES: usize = 7;
+/// Scales of the change of motion from one frame to the next: a frame's
+/// change of travel at about 2 m/s², of turn in a curve's entry.
+const CHANGE_TRANSLATION_M: f32 = 0.02;
+const CHANGE_ROTATION_RAD: f32 = 0.005;
+/// Width of the features of one motion (scaled motion or change, and presence).
+pub const MOTION_FEATURES: usize = 7;
+/// The motions a sample carries, newest first: into its last frame (the
+/// prior), and into the two frames before. Their changes are what tells
+/// an accelerating or braking ego from one keeping its speed.
+pub const MOTIONS: usize = 3;
+pub type Motions = [Option<RelativePose>; MOTIONS];
+
+/// The width of [`prior_features`] for a reader of `motions` motions.
+pub const fn prior_width(motions: usize) -> usize {
+    MOTION_FEATURES * motions
+}
 
 /// The motion prior of a frame: its scan registered onto the previous
 /// frame's, as a relative pose vector `dT = T_prev^-1 * T_curr`
@@ -33,7 +47,18 @@ pub fn motion_prior(
         .map(|r| relative_pose_vector(&r.motion))
 }
 
-/// The motion prior of each sample's last frame.
+/// The motions of a window of scans (oldest first), newest first
+/// ([`Motions`]): each scan registered onto the one before it as
+/// [`motion_prior`] does; None where the window is too short.
+pub fn window_motions(scans: &[Option<&Scan>], config: &RegistrationConfig) -> Motions {
+    std::array::from_fn(|age| {
+        let current = scans.len().checked_sub(1 + age)?;
+        motion_prior(scans[current.checked_sub(1)?], scans[current], config)
+    })
+}
+
+/// The motion prior of each sample's last frame, and the changes of motion
+/// before it.
 #[derive(Clone, Debug)]
 pub struct PriorTensors {
     /// `[B, 6]` relative pose vector; zeros where there is none.
@@ -43,11 +68,37 @@ pub struct PriorTensors {
     /// `[B, 10, 2]` ego metres: the waypoints of keeping that motion
     /// (constant velocity); zeros where there is none.
     pub waypoints: Tensor<3>,
+    /// `[B, 14]` per change (the last frame's motion less the one before,
+    /// that one less its predecessor): the scaled change and its presence.
+    pub changes: Tensor<2>,
 }
 
 impl PriorTensors {
-    pub fn new(priors: &[Option<RelativePose>], device: &Device) -> Self {
-        let b = priors.len();
+    pub fn new(motions: &[Motions], device: &Device) -> Self {
+        let b = motions.len();
+        let priors: Vec<Option<RelativePose>> = motions.iter().map(|m| m[0]).collect();
+        let changes: Vec<f32> = motions
+            .iter()
+            .flat_map(|m| {
+                m.windows(2).flat_map(|pair| match pair {
+                    [Some(newer), Some(older)] => {
+                        let mut change: Vec<f32> = (0..POSE_DOF)
+                            .map(|i| {
+                                let scale = if i < 3 {
+                                    CHANGE_TRANSLATION_M
+                                } else {
+                                    CHANGE_ROTATION_RAD
+                                };
+                                (newer[i] - older[i]) / scale
+                            })
+                            .collect();
+                        change.push(1.0);
+                        change
+                    }
+                    _ => vec![0.0; MOTION_FEATURES],
+                })
+            })
+            .collect();
         let motion: Vec<f32> = priors
             .iter()
             .flat_map(|p| p.unwrap_or([0.0; POSE_DOF]))
@@ -72,17 +123,29 @@ impl PriorTensors {
             motion: floats(motion, [b, POSE_DOF], device),
             present: floats(present, [b, 1], device),
             waypoints: floats(waypoints, [b, WAYPOINTS, 2], device),
+            changes: floats(changes, [b, prior_width(MOTIONS - 1)], device),
         }
     }
 }
 
-/// The motion prior as the head reads it: `[B, 7]` scaled motion and presence.
-pub fn prior_features(prior: &PriorTensors) -> Tensor<2> {
+/// The motions as a reader of `width` features reads them
+/// ([`prior_width`] of 1..=[`MOTIONS`]): `[B, width]`, the scaled prior and
+/// its presence, then the changes of motion, newest first.
+pub fn prior_features(prior: &PriorTensors, width: usize) -> Tensor<2> {
     let [b, _] = prior.motion.dims();
     let motion = prior.motion.clone();
     let translation = motion.clone().slice([0..b, 0..3]) / PRIOR_TRANSLATION_M;
     let rotation = motion.slice([0..b, 3..6]) / PRIOR_ROTATION_RAD;
-    Tensor::cat(vec![translation, rotation, prior.present.clone()], 1)
+    let mut features = vec![translation, rotation, prior.present.clone()];
+    if width > MOTION_FEATURES {
+        features.push(
+            prior
+                .changes
+                .clone()
+                .slice([0..b, 0..width - MOTION_FEATURES]),
+        );
+    }
+    Tensor::cat(features, 1)
 }
 
 /// Waypoints from per-step outputs `[B, 10, 2]`: with a prior, its

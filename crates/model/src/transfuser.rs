@@ -19,10 +19,11 @@ use fusenav_points::BEV_HISTOGRAM_CHANNELS;
 
 use crate::batch::NavBatch;
 use crate::blocks::{ConvNorm, ConvNormConfig, ResidualBlock, ResidualBlockConfig};
+use crate::config::motions_read;
 use crate::head::{BevDecoder, BevDecoderConfig, HeadOutput, WaypointDecoder, GOAL_SCALE_M};
 use crate::input::{IMAGE_HEIGHT, IMAGE_WIDTH};
 use crate::output::{NavModel, NavOutput};
-use crate::prior::{pose_on_prior, prior_features, waypoints_on_prior, PRIOR_FEATURES};
+use crate::prior::{pose_on_prior, prior_features, prior_width, waypoints_on_prior};
 
 /// Tokens each stream is pooled to before a fusion Transformer.
 const IMAGE_ANCHORS: [usize; 2] = [4, 13];
@@ -43,6 +44,10 @@ pub struct TransFuserConfig {
     pub hidden: usize,
     #[config(default = 32)]
     pub bev_channels: usize,
+    /// How many motions the join reads ([`FusionNetConfig::motion_history`]).
+    ///
+    /// [`FusionNetConfig::motion_history`]: crate::FusionNetConfig::motion_history
+    pub motion_history: Option<usize>,
 }
 
 #[derive(Module, Debug)]
@@ -116,7 +121,11 @@ impl TransFuserConfig {
             image_stages: stages(16),
             bev_stages: stages(BEV_HISTOGRAM_CHANNELS),
             fusers,
-            join: LinearConfig::new(2 * last + PRIOR_FEATURES, self.hidden).init(device),
+            join: LinearConfig::new(
+                2 * last + prior_width(motions_read(self.motion_history)),
+                self.hidden,
+            )
+            .init(device),
             waypoints: WaypointDecoder::new(self.hidden, device),
             command: LinearConfig::new(self.hidden, COMMANDS).init(device),
             pose: LinearConfig::new(self.hidden, POSE_DOF).init(device),
@@ -126,7 +135,7 @@ impl TransFuserConfig {
 
     /// Checks what `init` would otherwise panic on.
     pub fn validate(&self) -> Result<(), crate::ModelError> {
-        use crate::config::{check_sizes, MAX_WIDTH};
+        use crate::config::{check_motion_history, check_sizes, MAX_WIDTH};
         check_sizes(
             &[
                 ("channels[0]", self.channels[0]),
@@ -139,6 +148,7 @@ impl TransFuserConfig {
             ],
             MAX_WIDTH,
         )?;
+        check_motion_history(self.motion_history)?;
         if self.channels.iter().any(|c| c % self.heads != 0)
             || self.fused_stages.iter().any(|&s| s > 2)
         {
@@ -173,12 +183,17 @@ impl TransFuser {
             let [b, c, _, _] = x.dims();
             adaptive_avg_pool2d(x, [1, 1]).reshape([b, c])
         };
-        let fused = relu(self.join.forward(Tensor::cat(
-            vec![pool(image), pool(bev.clone()), prior_features(&batch.prior)],
-            1,
-        ))); // [B, hidden]
-             // The offsets correct the motion prior's extrapolation as in the
-             // fusion network's head (TransFuser reads the measured speed instead).
+        let (image, bev_pooled) = (pool(image), pool(bev.clone()));
+        // The join reads as many motions as it was built for.
+        let [join_width, _] = self.join.weight.dims();
+        let [_, c] = image.dims();
+        let motions = prior_features(&batch.prior, join_width - 2 * c);
+        let fused = relu(
+            self.join
+                .forward(Tensor::cat(vec![image, bev_pooled, motions], 1)),
+        ); // [B, hidden]
+           // The offsets correct the motion prior's extrapolation as in the
+           // fusion network's head (TransFuser reads the measured speed instead).
         let steps = self
             .waypoints
             .forward(fused.clone(), batch.goal.clone() / GOAL_SCALE_M);

@@ -4,7 +4,8 @@
 //! 1. input: the image resized and normalised, the scan cropped, sampled
 //!    and grouped ([`FrameInput::from_frame`]);
 //! 2. prior: the scan registered onto the last one seen, from no motion
-//!    ([`ScanOdometry`], the rule of `fusenav_model::input::motion_prior`);
+//!    ([`ScanOdometry`], the rule of `fusenav_model::prior::motion_prior`),
+//!    kept with the motions of the frames before;
 //! 3. goal: from the sequence's poses where it has them;
 //! 4. network step: the new frame encoded, the temporal module over the last
 //!    `T` frames' cached features ([`FusionNet::step`]);
@@ -17,11 +18,11 @@
 //! [`FusionNet::step`]: fusenav_model::FusionNet::step
 
 use burn::prelude::*;
-use fusenav_core::nav::{Decision, RelativePose};
+use fusenav_core::nav::Decision;
 use fusenav_core::se3;
 use fusenav_data::FrameData;
 use fusenav_model::predictor::decisions;
-use fusenav_model::prior::PriorTensors;
+use fusenav_model::prior::{Motions, PriorTensors, MOTIONS};
 use fusenav_model::{FrameInput, FrameTensors, NavBatch, NavSample, Network, StreamState};
 use fusenav_points::{PreprocessConfig, ScanOdometry};
 
@@ -35,7 +36,7 @@ pub struct StreamInput {
     pub frame: FrameInput,
     /// Ego `(x, y)` metres.
     pub goal: [f32; 2],
-    pub motion_prior: Option<RelativePose>,
+    pub motions: Motions,
 }
 
 /// Steps 1-3 of a frame, on the sensor thread.
@@ -44,6 +45,8 @@ pub struct NetworkInput {
     /// Goals from the sequence's poses, where it has them.
     goals: Option<Vec<[f32; 2]>>,
     odometry: ScanOdometry,
+    /// The motions into the last frames, newest first.
+    motions: Motions,
 }
 
 impl NetworkInput {
@@ -53,6 +56,7 @@ impl NetworkInput {
             odometry: ScanOdometry::new(preprocess.registration.clone()),
             preprocess,
             goals,
+            motions: [None; MOTIONS],
         }
     }
 }
@@ -69,6 +73,8 @@ impl Preprocess for NetworkInput {
             .present()
             .and_then(|scan| self.odometry.next(frame.index, &scan.points))
             .map(|motion| se3::relative_pose_vector(&motion));
+        self.motions.rotate_right(1);
+        self.motions[0] = motion_prior;
         // 3. Goal.
         let goal = self
             .goals
@@ -78,7 +84,7 @@ impl Preprocess for NetworkInput {
         Ok(StreamInput {
             frame: input,
             goal,
-            motion_prior,
+            motions: self.motions,
         })
     }
 }
@@ -112,7 +118,7 @@ impl Policy for StreamingNetwork {
                     .map_err(|e| e.to_string())?;
                 let goal =
                     Tensor::from_data(TensorData::new(input.goal.to_vec(), [1, 2]), &self.device);
-                let prior = PriorTensors::new(&[input.motion_prior], &self.device);
+                let prior = PriorTensors::new(&[input.motions], &self.device);
                 let (output, state) =
                     model.step(&frames, goal, &prior, std::mem::take(&mut self.state));
                 self.state = state;
@@ -122,7 +128,7 @@ impl Policy for StreamingNetwork {
                 let sample = NavSample {
                     frames: vec![input.frame],
                     goal: input.goal,
-                    motion_prior: input.motion_prior,
+                    motions: input.motions,
                 };
                 let batch =
                     NavBatch::from_samples(&[sample], &self.device).map_err(|e| e.to_string())?;

@@ -35,6 +35,10 @@ pub struct ModelChoice {
     /// For `fusion`: whether the head reads the LiDAR motion prior.
     #[serde(default = "default_motion_prior")]
     pub motion_prior: bool,
+    /// How many motions the network reads: the prior, then the changes of
+    /// motion into it (1..=3; `fusenav_model::prior::MOTIONS`).
+    #[serde(default = "default_motion_history")]
+    pub motion_history: usize,
 }
 
 fn default_variant() -> String {
@@ -43,6 +47,10 @@ fn default_variant() -> String {
 
 fn default_motion_prior() -> bool {
     true
+}
+
+fn default_motion_history() -> usize {
+    fusenav_model::prior::MOTIONS
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

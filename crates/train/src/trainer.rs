@@ -120,7 +120,13 @@ pub fn train(
     } else {
         let model = &config.model;
         (
-            Network::new(model.kind, &model.variant, model.motion_prior, &device)?,
+            Network::new(
+                model.kind,
+                &model.variant,
+                model.motion_prior,
+                model.motion_history,
+                &device,
+            )?,
             new_optimizer(config),
             State::default(),
         )
@@ -273,7 +279,7 @@ impl Run<'_> {
                     prepare(&sample, steps, &preprocess).map_err(|e| e.to_string())?;
                 prepared.targets.health = health;
                 if rng.random_bool(augment_config.prior_dropout_prob.clamp(0.0, 1.0)) {
-                    prepared.input.motion_prior = None;
+                    prepared.input.motions = Default::default();
                 }
                 Ok(prepared)
             },

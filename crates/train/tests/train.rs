@@ -4,9 +4,16 @@
 
 mod common;
 
-use burn::prelude::Device;
-use fusenav_model::Network;
+use burn::module::{ModuleVisitor, Param};
+use burn::optim::GradientsParams;
+use burn::prelude::*;
+use fusenav_data::SampleSet;
+use fusenav_kitti::dataset::Part;
+use fusenav_model::prior::MOTIONS;
+use fusenav_model::{FusionNetConfig, Network, Variant};
+use fusenav_train::batch::{prepare, Prepared};
 use fusenav_train::log::read_metrics;
+use fusenav_train::step::batch_gradients;
 use fusenav_train::TrainError;
 use fusenav_train::{train, TrainConfig, TrainOptions};
 
@@ -148,4 +155,104 @@ fn data_parallel_training_splits_each_batch_over_the_devices() {
         );
     }
     Network::load(&dir.path().join("two/checkpoints/best"), &Device::flex()).unwrap();
+}
+
+/// The gradients of a batch split over two replicas are the share-weighted
+/// sum of the same two shares' gradients computed one after another on one
+/// device, to float rounding: a dropped, doubled or unweighted replica
+/// fails it (the end-to-end test above only bounds the loss curves).
+#[test]
+fn data_parallel_gradients_are_the_weighted_sum_of_the_shares() {
+    let (_guard, _dir, config) = tiny_run();
+    let device = Device::flex().autodiff();
+    let mut net_config = FusionNetConfig::variant(Variant::Full).with_motion_history(Some(MOTIONS));
+    // No dropout masks: both paths differentiate the same function.
+    net_config.image.dropout = 0.0;
+    let network = Network::Fusion {
+        model: net_config.init(&device).unwrap(),
+        config: net_config.clone(),
+        variant: Variant::Full,
+    };
+    let set = SampleSet::open(&config.dataset, Part::Train).unwrap();
+    let preprocess = network.preprocess_config();
+    let batch: Vec<Prepared> = (0..4)
+        .map(|i| {
+            prepare(
+                &set.load(i).unwrap(),
+                net_config.temporal.steps,
+                &preprocess,
+            )
+            .unwrap()
+        })
+        .collect();
+    let weights = &config.loss;
+    let gradients = |batch: &[Prepared], replicas: &[Device]| {
+        batch_gradients(&network, batch.to_vec(), &device, replicas, weights).unwrap()
+    };
+    let (loss, _, split) = gradients(&batch, &[Device::flex().autodiff()]);
+    let (first_loss, _, first) = gradients(&batch[..2], &[]);
+    let (second_loss, _, second) = gradients(&batch[2..], &[]);
+    let expected_loss = 0.5 * (first_loss + second_loss);
+    assert!(
+        (loss - expected_loss).abs() <= 1e-5 * expected_loss.abs(),
+        "{loss} against {expected_loss}"
+    );
+    let Network::Fusion { model, .. } = &network else {
+        unreachable!()
+    };
+    let mut compare = CompareGradients {
+        split,
+        shares: [first, second],
+        compared: 0,
+        worst: (0.0, String::new()),
+    };
+    model.visit(&mut compare);
+    assert!(
+        compare.compared > 50,
+        "{} parameters compared",
+        compare.compared
+    );
+    assert!(
+        compare.worst.0 < 1e-4,
+        "largest relative difference {} in {}",
+        compare.worst.0,
+        compare.worst.1
+    );
+}
+
+/// Per parameter: the largest difference between the split gradient and
+/// the mean of the shares', relative to the largest entry of the latter.
+struct CompareGradients {
+    split: GradientsParams,
+    shares: [GradientsParams; 2],
+    compared: usize,
+    worst: (f32, String),
+}
+
+impl ModuleVisitor for CompareGradients {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        let [first, second] = &self.shares;
+        let split = self.split.get::<D>(param.id);
+        let (Some(a), Some(b)) = (first.get::<D>(param.id), second.get::<D>(param.id)) else {
+            assert!(
+                split.is_none(),
+                "{}: a split gradient the shares lack",
+                param.id
+            );
+            return;
+        };
+        let split = split.unwrap_or_else(|| panic!("{}: no split gradient", param.id));
+        let expected = (a + b) * 0.5;
+        let scale = expected.clone().abs().max().into_scalar::<f32>().max(1e-12);
+        let difference = (split - expected).abs().max().into_scalar::<f32>();
+        let relative = if difference.is_nan() {
+            f32::INFINITY
+        } else {
+            difference / scale
+        };
+        self.compared += 1;
+        if relative > self.worst.0 {
+            self.worst = (relative, param.id.to_string());
+        }
+    }
 }

@@ -9,7 +9,8 @@ use nalgebra::{Matrix3x4, Matrix4};
 
 /// Sizes small enough for quick tests.
 pub fn small_config() -> FusionNetConfig {
-    let mut config = FusionNetConfig::new();
+    let mut config =
+        FusionNetConfig::new().with_motion_history(Some(fusenav_model::prior::MOTIONS));
     config.points.budget = 512;
     config.points.centres = vec![128, 32];
     config.points.neighbours = 8;
@@ -100,7 +101,11 @@ pub fn sample(config: &FusionNetConfig, steps: usize) -> NavSample {
     NavSample {
         frames: (0..steps).map(|t| frame(config, t, true, true)).collect(),
         goal: [30.0, 2.0],
-        motion_prior: Some([1.0, 0.05, 0.0, 0.0, 0.0, 0.01]),
+        motions: [
+            Some([1.0, 0.05, 0.0, 0.0, 0.0, 0.01]),
+            Some([0.98, 0.05, 0.0, 0.0, 0.0, 0.009]),
+            Some([0.97, 0.04, 0.0, 0.0, 0.0, 0.009]),
+        ],
     }
 }
 

@@ -13,7 +13,7 @@ fn weights(image: bool, lidar: bool) -> (Vec<f32>, Vec<f32>) {
             .map(|t| common::frame(&config, t, image, lidar))
             .collect(),
         goal: [30.0, 0.0],
-        motion_prior: None,
+        motions: Default::default(),
     };
     let batch = NavBatch::from_samples(&[sample], &device).unwrap();
     let mut outputs = Vec::new();

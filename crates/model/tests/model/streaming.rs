@@ -20,13 +20,21 @@ fn streaming_equals_batched_windows_over_a_long_stream() {
             .collect()
     });
     let goals = [[30.0, 2.0], [25.0, -6.0]];
-    let priors = [
-        Some([1.0, 0.05, 0.0, 0.0, 0.0, 0.01]),
-        Some([0.4, -0.02, 0.0, 0.0, 0.0, -0.03]),
+    let motions = [
+        [
+            Some([1.0, 0.05, 0.0, 0.0, 0.0, 0.01]),
+            Some([0.97, 0.05, 0.0, 0.0, 0.0, 0.012]),
+            None,
+        ],
+        [
+            Some([0.4, -0.02, 0.0, 0.0, 0.0, -0.03]),
+            Some([0.45, -0.02, 0.0, 0.0, 0.0, -0.028]),
+            Some([0.5, -0.01, 0.0, 0.0, 0.0, -0.025]),
+        ],
     ];
     let model = config.init(&device).unwrap().valid();
     let goal = Tensor::from_data(TensorData::new(goals.concat(), [2, 2]), &device);
-    let prior = fusenav_model::prior::PriorTensors::new(&priors, &device);
+    let prior = fusenav_model::prior::PriorTensors::new(&motions, &device);
     let mut state = StreamState::default();
     for t in 0..frames {
         let current: Vec<&FrameInput> = rows.iter().map(|r| &r[t]).collect();
@@ -38,7 +46,7 @@ fn streaming_equals_batched_windows_over_a_long_stream() {
             .map(|r| NavSample {
                 frames: rows[r][window.clone()].to_vec(),
                 goal: goals[r],
-                motion_prior: priors[r],
+                motions: motions[r],
             })
             .collect();
         let batched = model.forward(&NavBatch::from_samples(&samples, &device).unwrap());

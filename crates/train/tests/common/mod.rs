@@ -35,6 +35,7 @@ pub fn tiny_config(root: &Path) -> TrainConfig {
             kind: ModelKind::Fusion,
             variant: "full".into(),
             motion_prior: true,
+            motion_history: fusenav_model::prior::MOTIONS,
         },
         dataset: DatasetConfig {
             root: root.to_path_buf(),
