@@ -14,7 +14,7 @@ use fusenav_core::se3::cam0_pose_from_velo_pose;
 use fusenav_data::corrupt::{Corruption, SEVERITIES};
 use fusenav_data::SampleSet;
 use fusenav_eval::baseline::Baseline;
-use fusenav_eval::conditions::{PaperScenario, Scenario};
+use fusenav_eval::conditions::{is_causal, PaperScenario, Scenario};
 use fusenav_eval::evaluate::SequenceOdometry;
 use fusenav_eval::report::summary_table;
 use fusenav_eval::robustness::{corruption_robustness, scenario_robustness};
@@ -222,11 +222,17 @@ fn frame_range(odometry: &SequenceOdometry) -> String {
 }
 
 /// Per model, the metrics over the frames of each reason the expert driver
-/// labelled (generated data only; empty elsewhere).
+/// labelled, and over the causal frames and the others (SPEC §7; generated
+/// data only; empty elsewhere).
 fn reason_tables(results: &[ModelResults]) -> String {
     let mut md = String::new();
+    let causal = |f: &fusenav_eval::FrameResult| {
+        f.tags
+            .as_ref()
+            .and_then(|t| is_causal(t, &f.waypoints_true))
+    };
     for r in results {
-        let rows: Vec<_> = DriveReason::ALL
+        let mut rows: Vec<_> = DriveReason::ALL
             .iter()
             .filter_map(|&reason| {
                 r.clean
@@ -239,6 +245,15 @@ fn reason_tables(results: &[ModelResults]) -> String {
                     .map(|summary| (reason.name().to_string(), summary))
             })
             .collect();
+        for (label, wanted) in [("causal", true), ("not causal", false)] {
+            if let Some(summary) = r.clean.summary(|f| causal(f) == Some(wanted)) {
+                rows.push((label.to_string(), summary));
+            }
+        }
+        // The frames whose path the ego's own past motion does not tell.
+        if let Some(summary) = r.clean.summary(|f| f.tags.is_some() && !f.extrapolable) {
+            rows.push(("not extrapolable".to_string(), summary));
+        }
         if !rows.is_empty() {
             let _ = writeln!(md, "### {}\n\n{}", r.model, summary_table(&rows));
         }

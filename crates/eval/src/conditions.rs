@@ -1,7 +1,9 @@
 //! The scenarios of docs/metrics.md and the paper's Fig. 3, from the
 //! generator's per-frame tags.
 
-use fusenav_kitti::sidecar::{FrameRecord, Light, Traffic, Weather};
+use fusenav_core::nav::{Waypoints, WAYPOINT_STRIDE};
+use fusenav_kitti::sidecar::{DriveReason, FrameRecord, Light, Traffic, Weather};
+use fusenav_kitti::times::ASSUMED_RATE_HZ;
 use serde::Serialize;
 
 /// Frames with at least this many moving objects within 40 m count as a
@@ -99,5 +101,87 @@ impl PaperScenario {
             PaperScenario::AdverseWeather => tags.weather != Weather::Clear,
             PaperScenario::LightVariation => tags.light != Light::Day,
         }
+    }
+}
+
+/// A causal frame's speed change over the waypoints' horizon (SPEC §7).
+pub const CAUSAL_SPEED_CHANGE_MPS: f32 = 1.0;
+
+/// Whether a frame is causal (SPEC §7): the expert's speed over the next
+/// 2 s changes by more than 1 m/s, for a reason other than free driving.
+/// Its speed at the horizon is the last waypoint step's. None without the
+/// expert's label.
+pub fn is_causal(tags: &FrameRecord, waypoints_true: &Waypoints) -> Option<bool> {
+    let expert = tags.expert.as_ref()?;
+    let [.., before, last] = waypoints_true;
+    let step_s = WAYPOINT_STRIDE as f32 / ASSUMED_RATE_HZ as f32;
+    let final_speed = (last[0] - before[0]).hypot(last[1] - before[1]) / step_s;
+    Some(
+        expert.reason != DriveReason::Free
+            && (final_speed - expert.speed_mps).abs() > CAUSAL_SPEED_CHANGE_MPS,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fusenav_kitti::sidecar::ExpertRecord;
+
+    fn tags(reason: DriveReason, speed_mps: f32) -> FrameRecord {
+        FrameRecord {
+            index: 0,
+            light: Light::Day,
+            weather: Weather::Clear,
+            severity: 0,
+            traffic: Traffic::Normal,
+            dynamic_nearby: 0,
+            objects: Vec::new(),
+            expert: Some(ExpertRecord {
+                reason,
+                speed_mps,
+                road_speed_mps: 10.0,
+                road_speed_ahead_mps: Vec::new(),
+                light: None,
+                lead: None,
+                stop_m: None,
+            }),
+        }
+    }
+
+    /// Waypoints 0.2 s apart at `final_mps` over the last step.
+    fn ending_at(final_mps: f32) -> Waypoints {
+        std::array::from_fn(|k| {
+            [
+                if k == 9 {
+                    8.0 + 0.2 * final_mps
+                } else {
+                    k as f32
+                },
+                0.0,
+            ]
+        })
+    }
+
+    #[test]
+    fn a_frame_is_causal_when_its_speed_changes_for_a_cause() {
+        let slowing = ending_at(6.0);
+        assert_eq!(
+            is_causal(&tags(DriveReason::RedLight, 8.0), &slowing),
+            Some(true)
+        );
+        assert_eq!(
+            is_causal(&tags(DriveReason::RedLight, 6.5), &slowing),
+            Some(false)
+        );
+        // Speeding up to the limit has no cause in the scene.
+        assert_eq!(
+            is_causal(&tags(DriveReason::Free, 3.0), &slowing),
+            Some(false)
+        );
+        let unlabelled = FrameRecord {
+            expert: None,
+            ..tags(DriveReason::Free, 0.0)
+        };
+        assert_eq!(is_causal(&unlabelled, &slowing), None);
     }
 }

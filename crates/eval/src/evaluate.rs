@@ -12,7 +12,7 @@ use fusenav_data::targets::pose_from_relative_vector;
 use fusenav_data::{SampleData, SampleSet};
 use fusenav_kitti::sidecar::FrameRecord;
 use fusenav_metrics::bev::{BevIou, BevIouSummary};
-use fusenav_metrics::navigation::{ade, fde, NavigationScores, NavigationSummary};
+use fusenav_metrics::navigation::{ade, fde, NavigationScores, NavigationSummary, NA_THRESHOLD_M};
 use fusenav_metrics::odometry::{
     absolute_trajectory_error, relative_errors, segment_errors_of_poses, RelativeErrors,
 };
@@ -21,6 +21,8 @@ use serde::Serialize;
 
 use fusenav_core::nav::Decision;
 use fusenav_data::Predictor;
+
+use crate::baseline::Baseline;
 
 /// LP's window (docs/metrics.md): about one second at 10 Hz.
 pub const LP_WINDOW: usize = 10;
@@ -60,6 +62,10 @@ pub struct FrameResult {
     pub command_true: usize,
     pub prediction: Decision,
     pub waypoints_true: Waypoints,
+    /// Whether the true past motion explains the path: the constant-
+    /// acceleration baseline is within NA's threshold. Where it is not, the
+    /// driver's decision is one only the scene can tell.
+    pub extrapolable: bool,
     /// LP at this frame (W = 10 and W = 1), when the W frames before it were predicted.
     pub lp_m: Option<f64>,
     pub lp1_m: Option<f64>,
@@ -260,6 +266,10 @@ fn frame_result(sample: &SampleData, prediction: Decision) -> FrameResult {
         command_pred: prediction.command,
         command_true: sample.targets.command.index(),
         waypoints_true: sample.targets.waypoints,
+        extrapolable: ade(
+            &Baseline::ConstantAcceleration.predict_one(sample).waypoints,
+            &sample.targets.waypoints,
+        ) < NA_THRESHOLD_M,
         prediction,
         lp_m: None,
         lp1_m: None,
