@@ -255,6 +255,7 @@ fn closed_loop(model: &Model, quick: bool, out: &Path, device: &Device) -> anyho
         &mut || Ok(Box::new(Expert) as Box<dyn DrivingPolicy>),
         &worlds,
         out,
+        false,
     )?;
     let full = super::drive::drive_all(
         &mut || {
@@ -263,6 +264,7 @@ fn closed_loop(model: &Model, quick: bool, out: &Path, device: &Device) -> anyho
         },
         &worlds,
         out,
+        false,
     )?;
     let summaries = [
         fusenav_drive::summarise(&expert),

@@ -30,6 +30,11 @@ pub struct DriveArgs {
     /// Report folder.
     #[arg(long, default_value = "reports/drive")]
     out: PathBuf,
+    /// Also a picture of every step (camera with the plan, bird's-eye view
+    /// with the agents, lights and the ego; red border on an infraction) in
+    /// `<out>/<policy>/<route>/`.
+    #[arg(long)]
+    video: bool,
     #[command(flatten)]
     device: DeviceArg,
 }
@@ -58,7 +63,12 @@ pub fn run(args: DriveArgs) -> anyhow::Result<()> {
     let mut summaries = Vec::new();
     let mut all = Vec::new();
     for name in &args.models {
-        let results = drive_all(&mut || policy(name, &device), &worlds, &args.out)?;
+        let results = drive_all(
+            &mut || policy(name, &device),
+            &worlds,
+            &args.out,
+            args.video,
+        )?;
         summaries.push(summarise(&results));
         all.extend(results);
     }
@@ -89,11 +99,13 @@ pub fn worlds(config: &SynthConfig) -> anyhow::Result<Vec<SequenceRenderer<'_>>>
 }
 
 /// Each route driven by a fresh policy from `make` (the temporal state
-/// starts anew), printed as it ends and logged under `out`.
+/// starts anew), printed as it ends and logged under `out` (with a picture
+/// of every step where `video`).
 pub fn drive_all(
     make: &mut dyn FnMut() -> anyhow::Result<Box<dyn DrivingPolicy>>,
     worlds: &[SequenceRenderer],
     out: &std::path::Path,
+    video: bool,
 ) -> anyhow::Result<Vec<RouteResult>> {
     let mut results = Vec::new();
     for world in worlds {
@@ -113,6 +125,9 @@ pub fn drive_all(
             result.seconds
         );
         write_route(out, &result)?;
+        if video {
+            write_pictures(out, world, &result)?;
+        }
         results.push(result);
     }
     Ok(results)
@@ -144,7 +159,7 @@ fn events_text(result: &RouteResult) -> String {
 /// `<out>/<policy>/<route>.jsonl` (one line a step) and `<route>.txt` (the
 /// Velodyne poses relative to the first, 12 numbers a line as KITTI writes poses).
 fn write_route(out: &std::path::Path, result: &RouteResult) -> anyhow::Result<()> {
-    let dir = out.join(result.policy.replace(['/', '\\'], "_"));
+    let dir = policy_dir(out, result);
     let mut lines = String::new();
     for record in &result.records {
         lines.push_str(&serde_json::to_string(record)?);
@@ -156,6 +171,26 @@ fn write_route(out: &std::path::Path, result: &RouteResult) -> anyhow::Result<()
     let text = fusenav_kitti::poses::poses_to_text(&poses);
     super::write_file(&dir, &format!("{}.txt", result.route), text.as_bytes())?;
     Ok(())
+}
+
+/// `<out>/<policy>/<route>/<step>.png`, a picture of each step.
+fn write_pictures(
+    out: &std::path::Path,
+    world: &SequenceRenderer,
+    result: &RouteResult,
+) -> anyhow::Result<()> {
+    let dir = policy_dir(out, result).join(&result.route);
+    for k in 0..result.records.len() {
+        if let Some(picture) = fusenav_drive::video::step_picture(world, result, k) {
+            fusenav_kitti::image::write_png(&dir.join(format!("{k:04}.png")), &picture)?;
+        }
+    }
+    println!("  pictures: {}", dir.display());
+    Ok(())
+}
+
+fn policy_dir(out: &std::path::Path, result: &RouteResult) -> PathBuf {
+    out.join(result.policy.replace(['/', '\\'], "_"))
 }
 
 /// The summary table and the per-route table, in Markdown.

@@ -17,9 +17,11 @@ pub mod controller;
 pub mod infractions;
 pub mod policy;
 pub mod vehicle;
+pub mod video;
 
 use std::collections::HashSet;
 
+use fusenav_core::nav::Waypoints;
 use fusenav_core::Pose;
 use fusenav_kitti::sidecar::LightState;
 use fusenav_synth::expert::{EGO_FRONT_M, FRAME_DT_S};
@@ -67,6 +69,8 @@ pub struct StepRecord {
     pub route_s: f32,
     pub route_d: f32,
     pub controls: Controls,
+    /// The policy's plan (ego frame) and how the controller read it.
+    pub waypoints: Waypoints,
     pub plan: PlanReading,
     pub fusion_weights: Option<[f32; 2]>,
     pub off_road: bool,
@@ -268,6 +272,7 @@ pub fn drive(
             route_s: s - start_s,
             route_d: d,
             controls,
+            waypoints: plan.waypoints,
             plan: reading,
             fusion_weights: plan.fusion_weights,
             off_road,

@@ -78,6 +78,26 @@ fn the_expert_drives_its_routes_cleanly_and_constant_velocity_does_not() {
         e.driving_score
     );
     assert_eq!(e.per_km.len(), Infraction::ALL.len());
+    // A step's picture: the camera and the bird's-eye view side by side,
+    // a red border where an infraction happened and none where not.
+    let red = image::Rgb([255, 30, 30]);
+    let clean = fusenav_drive::video::step_picture(&worlds[0], &expert[0], 10).unwrap();
+    let camera_width = worlds[0].camera.size.width;
+    assert!(clean.width() > camera_width + 300, "{} wide", clean.width());
+    assert_ne!(*clean.get_pixel(0, 0), red);
+    let (world, crashed) = worlds
+        .iter()
+        .zip(&cv)
+        .find(|(_, r)| !r.events.is_empty())
+        .expect("constant velocity has an infraction");
+    let event = &crashed.events[0];
+    let k = crashed
+        .records
+        .iter()
+        .position(|r| r.step == event.step)
+        .unwrap();
+    let marked = fusenav_drive::video::step_picture(world, crashed, k).unwrap();
+    assert_eq!(*marked.get_pixel(0, 0), red, "{event:?}");
 }
 
 #[test]

@@ -139,6 +139,32 @@ pub fn bird_view(
     image
 }
 
+/// A closed outline of ego-frame (x, y) corners on a [`bird_view`].
+pub fn bird_view_outline(image: &mut RgbImage, corners: &[[f32; 2]], colour: Rgb<u8>) {
+    let pixels: Vec<(f32, f32)> = corners
+        .iter()
+        .chain(corners.first())
+        .map(|&[x, y]| bev_pixel(x, y))
+        .collect();
+    polyline(image, &pixels, 2.0, colour);
+}
+
+/// A filled disc at ego-frame (x, y) on a [`bird_view`].
+pub fn bird_view_mark(image: &mut RgbImage, at: [f32; 2], radius: f32, colour: Rgb<u8>) {
+    let (px, py) = bev_pixel(at[0], at[1]);
+    disc(image, px, py, radius, colour);
+}
+
+/// A frame of `width` pixels around the image (an event's mark).
+pub fn border(image: &mut RgbImage, width: u32, colour: Rgb<u8>) {
+    let (w, h) = image.dimensions();
+    for (x, y, pixel) in image.enumerate_pixels_mut() {
+        if x < width || y < width || x + width >= w || y + width >= h {
+            *pixel = colour;
+        }
+    }
+}
+
 /// Images one after the other, left to right (`horizontal`) or top to
 /// bottom, on a dark background where their sizes differ.
 pub fn tile(images: &[&RgbImage], horizontal: bool) -> RgbImage {
