@@ -21,7 +21,7 @@ depend on the values.
 
 Run: `python bench/torch_twin.py` (from the repository root; any working
 directory does). It prints the parameter count, asserts that it equals the
-Rust model's 428,143, times the step with 2 threads under
+Rust model's 428,591, times the step with 2 threads under
 `torch.inference_mode()` (20 warm-up runs, then `--runs`, default 200) and
 prints a JSON line last:
 `{"torch_ms_median": ..., "torch_ms_p90": ..., "parameters": ..., "torch_version": ...}`.
@@ -116,7 +116,8 @@ TEMPORAL_HIDDEN, TEMPORAL_HEADS, TEMPORAL_STEPS = 64, 2, 4
 TOKENS_SIDE = BEV_FEATURE_CELLS // 2
 HEAD_HIDDEN, BEV_CHANNELS = 128, 32
 WAYPOINTS, COMMANDS, POSE_DOF, BEV_CLASSES = 10, 4, 6, 3
-PRIOR_FEATURES, PRIOR_EMBEDDING = 7, 32
+# The prior and the two changes of motion before it (motion_history = 3).
+PRIOR_FEATURES, PRIOR_EMBEDDING = 21, 32
 GOAL_SCALE_M = 30.0
 WAYPOINT_STEP_M, WAYPOINT_CORRECTION_M, POSE_CORRECTION = 2.0, 0.5, 0.1
 PRIOR_TRANSLATION_M, PRIOR_ROTATION_RAD = 2.0, 0.05
@@ -124,7 +125,7 @@ MASKED_LOGIT = -1e4
 SCORE_FLOOR = 1e-6
 MIN_DEPTH_M = 0.1
 
-RUST_PARAMETERS = 428_143  # `fusenav model summary --variant full`: total
+RUST_PARAMETERS = 428_591  # `fusenav model summary --variant full`: total
 
 
 # --- blocks.rs ---------------------------------------------------------------
@@ -591,7 +592,13 @@ class DecisionHead(nn.Module):
         goal = goal / GOAL_SCALE_M
         motion, present = prior["motion"], prior["present"]
         features = torch.cat(
-            [motion[:, 0:3] / PRIOR_TRANSLATION_M, motion[:, 3:6] / PRIOR_ROTATION_RAD, present], 1
+            [
+                motion[:, 0:3] / PRIOR_TRANSLATION_M,
+                motion[:, 3:6] / PRIOR_ROTATION_RAD,
+                present,
+                prior["changes"],
+            ],
+            1,
         )
         inputs = [fused, context, goal, F.relu(self.prior(features))]
         trunk = self.trunk(torch.cat(inputs, 1))  # [B, hidden]
@@ -721,6 +728,7 @@ def make_inputs(seed=0):
         "motion": torch.zeros(f, POSE_DOF),
         "present": torch.zeros(f, 1),
         "waypoints": torch.zeros(f, WAYPOINTS, 2),
+        "changes": torch.zeros(f, PRIOR_FEATURES - 7),
     }
     return frames, goal, prior
 
@@ -768,6 +776,7 @@ def time_train_step(model, args):
         "motion": torch.tensor([[1.0, 0.0, 0.0, 0.0, 0.0, 0.01]]).repeat(b, 1),
         "present": torch.ones(b, 1),
         "waypoints": torch.zeros(b, WAYPOINTS, 2),
+        "changes": torch.ones(b, PRIOR_FEATURES - 7),
     }
     targets = {
         "waypoints": torch.stack([torch.arange(1, WAYPOINTS + 1.0), 0.05 * torch.arange(WAYPOINTS)], 1)

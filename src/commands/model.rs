@@ -219,7 +219,9 @@ pub fn summarize_variants(
 ) -> anyhow::Result<Vec<(Variant, String, ModelSummary)>> {
     let mut summaries = Vec::new();
     for &v in variants {
-        let config = FusionNetConfig::variant(v);
+        // As `fusenav train` builds it.
+        let config = FusionNetConfig::variant(v)
+            .with_motion_history(Some(fusenav_model::prior::MOTIONS));
         let started = std::time::Instant::now();
         let frame = FrameInput::from_sensors(
             Some(image),
