@@ -139,26 +139,34 @@ fn ablation_table(
     md
 }
 
-fn table_one(results: &[ModelResults], untrained: &[&str]) -> String {
-    let mut md = String::from("| method (measured here) | NA (%) | ADE (m) | LP (m) | LP@1 (m) | scenario RI |\n|---|---|---|---|---|---|\n");
-    for r in results {
+/// Table I: per model the clean metrics, the robustness indices and (for
+/// networks) `fps`, the frames/s streamed through the runtime.
+fn table_one(results: &[ModelResults], fps: &[Option<f64>], untrained: &[&str]) -> String {
+    let mut md = String::from("| method (measured here) | NA (%) | ADE (m) | LP (m) | LP@1 (m) | scenario RI | corruption RI | FPS |\n|---|---|---|---|---|---|---|---|\n");
+    let number = |v: Option<f64>, digits: usize| v.map_or("-".into(), |v| format!("{v:.digits$}"));
+    for (r, &fps) in results.iter().zip(fps) {
         if let Some(s) = r.clean.overall() {
-            let ri = fusenav_eval::robustness::scenario_robustness(&r.clean)
-                .map_or("-".into(), |x| format!("{:.2}", x.ri));
-            let lp = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.3}"));
+            let scenario = fusenav_eval::robustness::scenario_robustness(&r.clean).map(|x| x.ri);
+            let corruption =
+                fusenav_eval::robustness::corruption_robustness(&r.clean, &r.corrupted)
+                    .filter(|_| !r.corrupted.is_empty())
+                    .map(|x| x.ri);
             let _ = writeln!(
                 md,
-                "| {} | {:.1} | {:.2} | {} | {} | {ri} |",
+                "| {} | {:.1} | {:.2} | {} | {} | {} | {} | {} |",
                 r.model,
                 100.0 * s.navigation.na,
                 s.navigation.ade_m,
-                lp(s.lp_m),
-                lp(s.lp1_m)
+                number(s.lp_m, 3),
+                number(s.lp1_m, 3),
+                number(scenario, 2),
+                number(corruption, 2),
+                number(fps, 1),
             );
         }
     }
     for peer in untrained {
-        let _ = writeln!(md, "| {peer} | not trained yet | | | | |");
+        let _ = writeln!(md, "| {peer} | not trained yet | | | | | | |");
     }
     md
 }
@@ -359,6 +367,19 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         device,
     )?;
 
+    // Each network streamed through the runtime over the first test sequence.
+    let stream = super::run::open_sequence(&args.data.join("sequences/09"))?;
+    let fps = models
+        .iter()
+        .map(|m| match m {
+            Model::Network(network) => {
+                println!("streaming {} through the runtime for its FPS", m.label());
+                super::run::streamed_fps(network, &stream, 10, device)
+            }
+            Model::Baseline(_) => Ok(None),
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+
     let (ablation_labels, ablation_models): (Vec<&str>, Vec<Model>) = ablations.into_iter().unzip();
     if !ablation_models.is_empty() {
         println!(
@@ -377,7 +398,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         results[0].clean.frames.len(),
         args.data.display()
     );
-    let _ = writeln!(md, "## Table I (measured)\n\n{}\n## Table I (the paper, quoted)\n\n{PAPER_TABLE_I}\nThe paper's MMFusion cannot be identified; FPS is measured by the runtime (`fusenav run`), see the README.\n", table_one(&results, &untrained));
+    let _ = writeln!(md, "## Table I (measured)\n\n{}\n## Table I (the paper, quoted)\n\n{PAPER_TABLE_I}\nThe paper's MMFusion cannot be identified. FPS: the median frames/s of each network streamed through the runtime over test sequence 09 (as `fusenav run` streams it, after 10 warm-up frames); the corruption RI is over the corruptions evaluated above (none with `--quick`).\n", table_one(&results, &fps, &untrained));
     let ablation =
         (!args.quick).then(|| ablation_table(&results[0], &ablations, &ablations_missing));
     if let Some(table) = &ablation {
@@ -399,7 +420,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     let driving = closed_loop(&models[0], args.quick, &args.out.join("drive"), device)?;
     let _ = writeln!(md, "{driving}");
     let _ = writeln!(md, "Finished in {:.0} s.", started.elapsed().as_secs_f64());
-    println!("\n{}", table_one(&results, &untrained));
+    println!("\n{}", table_one(&results, &fps, &untrained));
     println!("quoted from the paper:\n{PAPER_TABLE_I}");
     if let Some(table) = &ablation {
         println!("ablation (clean test part):\n{table}");

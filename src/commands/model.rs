@@ -220,8 +220,8 @@ pub fn summarize_variants(
     let mut summaries = Vec::new();
     for &v in variants {
         // As `fusenav train` builds it.
-        let config = FusionNetConfig::variant(v)
-            .with_motion_history(Some(fusenav_model::prior::MOTIONS));
+        let config =
+            FusionNetConfig::variant(v).with_motion_history(Some(fusenav_model::prior::MOTIONS));
         let started = std::time::Instant::now();
         let frame = FrameInput::from_sensors(
             Some(image),

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 use burn::prelude::*;
 use fusenav_data::targets::goal_at;
+use fusenav_kitti::sequence::Sequence;
 use fusenav_kitti::times::TimeCheck;
 use fusenav_model::Network;
 use fusenav_runtime::{NetworkInput, RunOptions, StreamingNetwork, DEFAULT_GOAL};
@@ -73,6 +74,49 @@ fn peak_rss_mb() -> Option<f64> {
     Some(kb / 1024.0)
 }
 
+/// The first sequence at `path` (odometry or raw layout).
+pub fn open_sequence(path: &Path) -> anyhow::Result<Sequence> {
+    fusenav_kitti::sequence::discover_with(path, TimeCheck::Lenient)?
+        .into_iter()
+        .next()
+        .with_context(|| format!("{}: no sequence", path.display()))
+}
+
+/// The runtime's two sides for `network` on `sequence`: the sensor thread's
+/// preparation (goals from the sequence's poses where it has them) and the
+/// streamed network.
+pub fn network_stream(
+    network: &Network,
+    sequence: &Sequence,
+    device: &Device,
+) -> (NetworkInput, StreamingNetwork) {
+    let goals = sequence
+        .velo_poses()
+        .map(|poses| (0..poses.len()).map(|t| goal_at(&poses, t)).collect());
+    (
+        NetworkInput::new(network, goals),
+        StreamingNetwork::new(network, device),
+    )
+}
+
+/// The median frames/s of `network` streamed over `sequence` as `fusenav
+/// run` streams it (after `warmup` frames), without writing anything.
+pub fn streamed_fps(
+    network: &Network,
+    sequence: &Sequence,
+    warmup: usize,
+    device: &Device,
+) -> anyhow::Result<Option<f64>> {
+    let (mut prep, mut policy) = network_stream(network, sequence, device);
+    let options = RunOptions {
+        warmup_frames: warmup,
+        ..RunOptions::default()
+    };
+    let summary =
+        fusenav_runtime::run(sequence, &mut prep, &mut policy, &options, &mut |_| Ok(()))?;
+    Ok(summary.fps)
+}
+
 /// Streams the sequence at `path` through the model at `model` into `out`.
 fn run_sequence(
     path: &Path,
@@ -92,15 +136,8 @@ fn run_sequence(
     }
     let network =
         Network::load(model, device).with_context(|| format!("loading {}", model.display()))?;
-    let sequence = fusenav_kitti::sequence::discover_with(path, TimeCheck::Lenient)?
-        .into_iter()
-        .next()
-        .with_context(|| format!("{}: no sequence", path.display()))?;
-    let goals = sequence
-        .velo_poses()
-        .map(|poses| (0..poses.len()).map(|t| goal_at(&poses, t)).collect());
-    let mut prep = NetworkInput::new(&network, goals);
-    let mut policy = StreamingNetwork::new(&network, device);
+    let sequence = open_sequence(path)?;
+    let (mut prep, mut policy) = network_stream(&network, &sequence, device);
     let frames_path = out.join("frames.jsonl");
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let partial = fusenav_core::atomic::partial_path(&frames_path);
