@@ -1,5 +1,5 @@
-//! `fusenav eval`: models (checkpoint folders, or `cv` / `arc` for the
-//! constant-velocity and goal-arc baselines) on one part of a dataset, clean and under
+//! `fusenav eval`: models (checkpoint folders, or the baselines `cv`, `ca`,
+//! `arc`, `oracle`) on one part of a dataset, clean and under
 //! corruptions, as Markdown tables, JSON, KITTI pose files and pictures.
 
 use std::collections::BTreeMap;
@@ -29,7 +29,7 @@ use super::{DeviceArg, PartName, SplitName};
 
 #[derive(clap::Args, Debug)]
 pub struct EvalArgs {
-    /// A checkpoint folder (e.g. models/full), `cv` or `arc`; repeat for several.
+    /// A checkpoint folder (e.g. models/full) or a baseline: `cv`, `ca`, `arc`, `oracle`; repeat for several.
     #[arg(long = "model", required = true)]
     models: Vec<String>,
     /// Dataset root: a KITTI odometry folder (generated or real).
