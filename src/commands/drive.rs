@@ -8,7 +8,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use fusenav_drive::infractions::Infraction;
-use fusenav_drive::policy::{ConstantVelocity, DrivingPolicy, Expert, NetworkDriver};
+use fusenav_drive::policy::{ConstantVelocity, DrivingPolicy, Expert, GoalArc, NetworkDriver};
 use fusenav_drive::{drive, summarise, DriveOptions, RouteResult, Summary};
 use fusenav_model::Network;
 use fusenav_synth::{SequenceRenderer, SynthConfig};
@@ -17,7 +17,7 @@ use super::DeviceArg;
 
 #[derive(clap::Args, Debug)]
 pub struct DriveArgs {
-    /// A checkpoint folder (e.g. models/full), `expert` or `cv`; repeat for several.
+    /// A checkpoint folder (e.g. models/full), `expert`, `cv` or `arc`; repeat for several.
     #[arg(long = "model", required = true)]
     models: Vec<String>,
     /// The routes: a generator config whose sequences are the routes, each
@@ -43,6 +43,7 @@ fn policy(name: &str, device: &burn::prelude::Device) -> anyhow::Result<Box<dyn 
     Ok(match name {
         "expert" => Box::new(Expert),
         "cv" => Box::new(ConstantVelocity),
+        "arc" => Box::new(GoalArc),
         dir => {
             let path = super::resolve(std::path::Path::new(dir))?;
             let network = Network::load(&path, device)

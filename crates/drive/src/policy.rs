@@ -1,5 +1,5 @@
 //! Who drives: the privileged expert (its own plan in time), constant
-//! velocity (the floor), or a network that sees only the rendered camera
+//! velocity and goal arc (the floors), or a network that sees only the rendered camera
 //! image and scan, streamed with its temporal state and motion prior exactly
 //! as `fusenav run` streams a sequence.
 
@@ -79,6 +79,26 @@ impl DrivingPolicy for ConstantVelocity {
     fn plan(&mut self, context: &StepContext) -> Result<Plan, DriveError> {
         Ok(Plan {
             waypoints: arc(context.speed_m_s, context.yaw_rate_rad_s),
+            fusion_weights: None,
+        })
+    }
+}
+
+/// Goal arc: the ego's current speed along the circular arc from its
+/// heading through the goal point (the route 30 m ahead), as `eval --model
+/// arc` predicts: it follows the route's geometry, blind to everything on it.
+pub struct GoalArc;
+
+impl DrivingPolicy for GoalArc {
+    fn name(&self) -> String {
+        "arc".into()
+    }
+
+    fn plan(&mut self, context: &StepContext) -> Result<Plan, DriveError> {
+        let spacing = f64::from(context.speed_m_s * WAYPOINT_DT_S);
+        let points = fusenav_core::route::arc_positions(context.goal, spacing, WAYPOINTS);
+        Ok(Plan {
+            waypoints: std::array::from_fn(|k| points[k]),
             fusion_weights: None,
         })
     }
