@@ -116,8 +116,8 @@ TEMPORAL_HIDDEN, TEMPORAL_HEADS, TEMPORAL_STEPS = 64, 2, 4
 TOKENS_SIDE = BEV_FEATURE_CELLS // 2
 HEAD_HIDDEN, BEV_CHANNELS = 128, 32
 WAYPOINTS, COMMANDS, POSE_DOF, BEV_CLASSES = 10, 4, 6, 3
-# The prior and the two changes of motion before it (motion_history = 3).
-PRIOR_FEATURES, PRIOR_EMBEDDING = 21, 32
+# The prior and the seven changes of motion before it (motion_history = 8).
+PRIOR_FEATURES, PRIOR_EMBEDDING = 56, 32
 GOAL_SCALE_M = 30.0
 WAYPOINT_STEP_M, WAYPOINT_CORRECTION_M, POSE_CORRECTION = 2.0, 0.5, 0.1
 PRIOR_TRANSLATION_M, PRIOR_ROTATION_RAD = 2.0, 0.05
@@ -125,7 +125,7 @@ MASKED_LOGIT = -1e4
 SCORE_FLOOR = 1e-6
 MIN_DEPTH_M = 0.1
 
-RUST_PARAMETERS = 428_591  # `fusenav model summary --variant full`: total
+RUST_PARAMETERS = 429_711  # `fusenav model summary --variant full`: total
 
 
 # --- blocks.rs ---------------------------------------------------------------

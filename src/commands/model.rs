@@ -111,6 +111,7 @@ fn train_step(args: &TrainStepArgs, threads: usize) -> anyhow::Result<()> {
         &model.variant,
         model.motion_prior,
         model.motion_history,
+        model.accelerated_base,
         &device,
     )?;
     let steps = network.steps();
@@ -137,11 +138,10 @@ fn train_step(args: &TrainStepArgs, threads: usize) -> anyhow::Result<()> {
             frames,
             goal: [30.0, 2.0],
             // Accelerating and turning in: every motion feature is read.
-            motions: [
-                Some([1.0, 0.0, 0.0, 0.0, 0.0, 0.01]),
-                Some([0.99, 0.0, 0.0, 0.0, 0.0, 0.009]),
-                Some([0.98, 0.0, 0.0, 0.0, 0.0, 0.008]),
-            ],
+            motions: std::array::from_fn(|age| {
+                let age = age as f32;
+                Some([1.0 - 0.01 * age, 0.0, 0.0, 0.0, 0.0, 0.01 - 0.001 * age])
+            }),
         },
         targets: TargetData {
             waypoints: std::array::from_fn(|i| [1.0 * (i + 1) as f32, 0.05 * i as f32]),
@@ -220,8 +220,9 @@ pub fn summarize_variants(
     let mut summaries = Vec::new();
     for &v in variants {
         // As `fusenav train` builds it.
-        let config =
-            FusionNetConfig::variant(v).with_motion_history(Some(fusenav_model::prior::MOTIONS));
+        let config = FusionNetConfig::variant(v)
+            .with_motion_history(Some(fusenav_model::prior::MOTIONS))
+            .with_accelerated_base(true);
         let started = std::time::Instant::now();
         let frame = FrameInput::from_sensors(
             Some(image),

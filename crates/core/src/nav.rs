@@ -16,6 +16,11 @@ pub const COMMAND_NAMES: [&str; 4] = ["straight", "left", "right", "stop"];
 pub const COMMANDS: usize = COMMAND_NAMES.len();
 /// A relative pose: translation (m), rotation vector (rad).
 pub const POSE_DOF: usize = 6;
+/// The LiDAR motions (each scan registered onto the one before) a sample
+/// carries into its last frame: eight, because the change of speed from
+/// registrations a centimetre apart needs a window to average over
+/// (docs/network.md, "The motion history").
+pub const MOTIONS: usize = 8;
 /// BEV cell classes: free, static obstacle, dynamic obstacle.
 pub const BEV_CLASSES: usize = 3;
 /// Height of the KITTI Velodyne above the road, metres.

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use fusenav_core::nav::RelativePose;
+use fusenav_core::nav::{RelativePose, MOTIONS};
 use fusenav_core::{Pose, Projection};
 use fusenav_kitti::dataset::{DatasetConfig, DatasetIndex, Part, Sample, WindowConfig};
 use fusenav_kitti::sequence::{colour_projection, Sequence};
@@ -19,6 +19,8 @@ use crate::targets::{relative_pose_vector, targets_at, Targets, HORIZON};
 pub struct FrameData {
     pub index: usize,
     pub stamp_secs: f64,
+    /// Missing for the frames before the window (their scans only serve
+    /// the motion history).
     pub image: Observation<RgbImage>,
     pub scan: Observation<Scan>,
     /// Velodyne -> pixels of `image` at its stored size; augmentations keep
@@ -30,7 +32,9 @@ pub struct FrameData {
 pub struct SampleData {
     pub sequence: String,
     pub frame: usize,
-    /// Frames t-T+1..=t, oldest first.
+    /// Oldest first: the frames before the window whose scans the motion
+    /// history registers ([`MOTIONS`] motions need as many frames and one;
+    /// image and projection not read), then the window t-T+1..=t.
     pub history: Vec<FrameData>,
     pub targets: Targets,
     pub bev: BevGrid,
@@ -167,16 +171,26 @@ impl SampleSet {
         let t = sample.frame;
         let targets = targets_at(&data.ego_poses, t)
             .ok_or_else(|| KittiError::layout(&seq.root, format!("frame {t} has no targets")))?;
-        let history = self
-            .window
-            .history_of(t)
+        let window = self.window.history_of(t);
+        let frames = (t + 1).saturating_sub(MOTIONS + 1).min(*window.start())..=t;
+        let history = frames
+            .clone()
             .map(|k| {
+                let in_window = window.contains(&k);
                 Ok(FrameData {
                     index: k,
                     stamp_secs: seq.times.secs[k],
-                    image: seq.read_image(k.saturating_sub(camera_delay))?,
+                    image: if in_window {
+                        seq.read_image(k.saturating_sub(camera_delay))?
+                    } else {
+                        Observation::Missing
+                    },
                     scan: seq.read_scan(k.saturating_sub(lidar_delay))?,
-                    projection: colour_projection(seq, k)?,
+                    projection: if in_window {
+                        colour_projection(seq, k)?
+                    } else {
+                        None
+                    },
                 })
             })
             .collect::<Result<Vec<_>, KittiError>>()?;
@@ -185,9 +199,7 @@ impl SampleSet {
         } else {
             self.bev_from_scans(data, t)?
         };
-        let past_motion = self
-            .window
-            .history_of(t)
+        let past_motion = frames
             .map(|k| match k {
                 0 => [0.0; 6],
                 k => relative_pose_vector(&(data.ego_poses[k - 1].inverse() * data.ego_poses[k])),

@@ -46,6 +46,19 @@ fn samples_have_history_targets_and_bev_from_scans() {
         .history
         .iter()
         .all(|f| f.image.present().is_some() && f.projection.is_some()));
+    // Frame 9: the motion history's scans reach back to frame 1; the
+    // frames before the window carry their scan only.
+    let late = set.load(6).unwrap();
+    assert_eq!(late.frame, 9);
+    let indices: Vec<_> = late.history.iter().map(|f| f.index).collect();
+    assert_eq!(indices, (1..=9).collect::<Vec<_>>());
+    for f in &late.history {
+        let in_window = f.index >= 6;
+        assert_eq!(f.image.present().is_some(), in_window, "frame {}", f.index);
+        assert_eq!(f.projection.is_some(), in_window, "frame {}", f.index);
+        assert!(f.scan.present().is_some(), "frame {}", f.index);
+    }
+    assert_eq!(late.past_motion.len(), late.history.len());
     // Sequence 00 starts by driving forward at about 5 m/s.
     let last = sample.targets.waypoints[9];
     assert!(last[0] > 5.0 && last[1].abs() < 1.0, "{last:?}");
@@ -97,16 +110,19 @@ fn delayed_loads_read_the_late_stream_and_only_it() {
     assert_ne!(image(5), image(2));
     assert_ne!(scan(5), scan(3));
     for (camera_delay, lidar_delay) in [(3, 0), (0, 2), (1, 4)] {
-        // Sample 3 is frame 6, its history frames 3..=6.
+        // Sample 3 is frame 6, its window frames 3..=6, the motion
+        // history's scans from frame 0.
         let sample = set.load_delayed(3, camera_delay, lidar_delay).unwrap();
         assert_eq!(sample.frame, 6);
         for frame in &sample.history {
             let k = frame.index;
-            assert_eq!(
-                frame.image,
-                image(k.saturating_sub(camera_delay)),
-                "image of {k}"
-            );
+            if k >= 3 {
+                assert_eq!(
+                    frame.image,
+                    image(k.saturating_sub(camera_delay)),
+                    "image of {k}"
+                );
+            }
             assert_eq!(
                 frame.scan,
                 scan(k.saturating_sub(lidar_delay)),

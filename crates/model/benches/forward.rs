@@ -87,11 +87,9 @@ fn bench(c: &mut Criterion) {
     let sample = |steps: usize| NavSample {
         frames: vec![frame.clone(); steps],
         goal: [30.0, 0.0],
-        motions: [
-            Some([1.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
-            Some([0.98, 0.0, 0.0, 0.0, 0.0, 0.0]),
-            Some([0.96, 0.0, 0.0, 0.0, 0.0, 0.0]),
-        ],
+        motions: std::array::from_fn(|age| {
+            Some([1.0 - 0.02 * age as f32, 0.0, 0.0, 0.0, 0.0, 0.0])
+        }),
     };
     let (Ok(one), Ok(window)) = (
         NavBatch::from_samples(&[sample(1)], &device),

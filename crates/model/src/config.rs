@@ -38,6 +38,11 @@ pub struct FusionNetConfig {
     /// the changes of motion over the frames before; None reads the prior
     /// only, as the checkpoints written before this field.
     pub motion_history: Option<usize>,
+    /// Whether the waypoints build on the accelerated extrapolation of the
+    /// motions ([`crate::prior::accelerated_positions`]) rather than on
+    /// constant velocity; false in checkpoints written before this field.
+    #[config(default = false)]
+    pub accelerated_base: bool,
 }
 
 /// The motions a network of `motion_history` reads.

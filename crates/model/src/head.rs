@@ -44,6 +44,8 @@ pub struct DecisionHead {
     pose: Linear,
     bev_context: Linear,
     bev_decoder: BevDecoder,
+    /// Whether the waypoints build on the accelerated extrapolation.
+    accelerated_base: bool,
 }
 
 #[derive(Module, Debug)]
@@ -71,12 +73,15 @@ pub struct HeadOutput {
 impl HeadConfig {
     /// `dim`: width of the fused features; `context_dim`: of the temporal
     /// context, if any; `motions`: how many of the motions
-    /// ([`crate::prior::MOTIONS`]) it reads, if it reads the motion prior.
+    /// ([`crate::prior::MOTIONS`]) it reads, if it reads the motion prior;
+    /// `accelerated_base`: whether its waypoints build on the accelerated
+    /// extrapolation of the motions rather than on constant velocity.
     pub fn init(
         &self,
         dim: usize,
         context_dim: Option<usize>,
         motions: Option<usize>,
+        accelerated_base: bool,
         device: &Device,
     ) -> DecisionHead {
         let prior_dim = if motions.is_some() {
@@ -94,6 +99,7 @@ impl HeadConfig {
             pose: linear(POSE_DOF),
             bev_context: linear(dim),
             bev_decoder: BevDecoderConfig::new(dim, self.bev_channels).init(device),
+            accelerated_base,
         }
     }
 }
@@ -130,7 +136,7 @@ impl DecisionHead {
             .forward(trunk.clone())
             .reshape([b, d, 1, 1]);
         HeadOutput {
-            waypoints: waypoints_on_prior(steps, prior),
+            waypoints: waypoints_on_prior(steps, prior, self.accelerated_base),
             command_logits: self.command.forward(trunk.clone()),
             relative_pose: pose_on_prior(self.pose.forward(trunk), prior),
             bev_logits: self.bev_decoder.forward(bev + context_map),

@@ -72,12 +72,14 @@ fn variant_named(name: &str) -> Result<Variant, ModelError> {
 impl Network {
     /// A freshly initialised network; `variant` and `motion_prior` apply to
     /// the fusion network only, `motion_history` (how many motions it
-    /// reads, [`crate::prior::MOTIONS`] at most) to both.
+    /// reads, [`crate::prior::MOTIONS`] at most) and `accelerated_base`
+    /// ([`FusionNetConfig::accelerated_base`]) to both.
     pub fn new(
         kind: ModelKind,
         variant: &str,
         motion_prior: bool,
         motion_history: usize,
+        accelerated_base: bool,
         device: &Device,
     ) -> Result<Self, ModelError> {
         Ok(match kind {
@@ -86,6 +88,7 @@ impl Network {
                 let config = FusionNetConfig {
                     motion_prior,
                     motion_history: Some(motion_history),
+                    accelerated_base,
                     ..FusionNetConfig::variant(variant)
                 };
                 Network::Fusion {
@@ -95,7 +98,9 @@ impl Network {
                 }
             }
             ModelKind::Transfuser => {
-                let config = TransFuserConfig::new().with_motion_history(Some(motion_history));
+                let config = TransFuserConfig::new()
+                    .with_motion_history(Some(motion_history))
+                    .with_accelerated_base(accelerated_base);
                 config.validate()?;
                 Network::Transfuser {
                     model: config.init(device),

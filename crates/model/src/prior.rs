@@ -3,8 +3,9 @@
 //! and the runtime's stream), its tensors, and how the head builds on it.
 
 use burn::prelude::*;
+pub use fusenav_core::nav::MOTIONS;
 use fusenav_core::nav::{RelativePose, POSE_DOF, WAYPOINTS, WAYPOINT_STRIDE};
-use fusenav_core::se3::{pose_from_relative_vector, relative_pose_vector, repeated_positions};
+use fusenav_core::se3::{pose_from_relative_vector, relative_pose_vector, repeated_positions, yaw};
 use fusenav_kitti::Scan;
 use fusenav_points::{register_scans, RegistrationConfig};
 
@@ -17,16 +18,19 @@ const POSE_CORRECTION: f32 = 0.1;
 /// Scales of the prior as a head input: about a frame's travel and turn.
 const PRIOR_TRANSLATION_M: f32 = 2.0;
 const PRIOR_ROTATION_RAD: f32 = 0.05;
+/// The newest motions whose yaw the accelerated extrapolation averages:
+/// the turn rate changes faster than the speed.
+const TURN_RATE_MOTIONS: usize = 3;
+const MAX_TURN_GAIN: f64 = 1.5;
 /// Scales of the change of motion from one frame to the next: a frame's
 /// change of travel at about 2 m/s², of turn in a curve's entry.
 const CHANGE_TRANSLATION_M: f32 = 0.02;
 const CHANGE_ROTATION_RAD: f32 = 0.005;
 /// Width of the features of one motion (scaled motion or change, and presence).
 pub const MOTION_FEATURES: usize = 7;
-/// The motions a sample carries, newest first: into its last frame (the
-/// prior), and into the two frames before. Their changes are what tells
-/// an accelerating or braking ego from one keeping its speed.
-pub const MOTIONS: usize = 3;
+/// The motions a sample carries ([`MOTIONS`]), newest first: into its last
+/// frame (the prior), and into the frames before. Their changes are what
+/// tells an accelerating or braking ego from one keeping its speed.
 pub type Motions = [Option<RelativePose>; MOTIONS];
 
 /// The width of [`prior_features`] for a reader of `motions` motions.
@@ -68,7 +72,11 @@ pub struct PriorTensors {
     /// `[B, 10, 2]` ego metres: the waypoints of keeping that motion
     /// (constant velocity); zeros where there is none.
     pub waypoints: Tensor<3>,
-    /// `[B, 14]` per change (the last frame's motion less the one before,
+    /// `[B, 10, 2]` ego metres: the waypoints of keeping the change of
+    /// speed fitted over the motions ([`accelerated_positions`]), those of
+    /// constant velocity where fewer than two motions are present.
+    pub accelerated: Tensor<3>,
+    /// `[B, 7 * (MOTIONS - 1)]` per change (the last frame's motion less the one before,
     /// that one less its predecessor): the scaled change and its presence.
     pub changes: Tensor<2>,
 }
@@ -119,8 +127,18 @@ impl PriorTensors {
             })
             .flatten()
             .collect();
+        let accelerated: Vec<f32> = motions
+            .iter()
+            .zip(waypoints.chunks(2 * WAYPOINTS))
+            .flat_map(|(m, constant)| {
+                accelerated_positions(m)
+                    .map(|p| p.into_iter().flatten().collect())
+                    .unwrap_or_else(|| constant.to_vec())
+            })
+            .collect();
         Self {
             motion: floats(motion, [b, POSE_DOF], device),
+            accelerated: floats(accelerated, [b, WAYPOINTS, 2], device),
             present: floats(present, [b, 1], device),
             waypoints: floats(waypoints, [b, WAYPOINTS, 2], device),
             changes: floats(changes, [b, prior_width(MOTIONS - 1)], device),
@@ -148,17 +166,76 @@ pub fn prior_features(prior: &PriorTensors, width: usize) -> Tensor<2> {
     Tensor::cat(features, 1)
 }
 
+/// The positions at the waypoints' frames of keeping the speed's change
+/// and the turn per metre of the newest present motions (newest first, up
+/// to the first gap): the speed is a least-squares line over them, which
+/// averages out the registration's noise of about a centimetre a frame.
+/// None with fewer than two.
+pub fn accelerated_positions(motions: &Motions) -> Option<Vec<[f32; 2]>> {
+    let poses: Vec<_> = motions
+        .iter()
+        .map_while(|m| m.as_ref().map(pose_from_relative_vector))
+        .collect();
+    if poses.len() < 2 {
+        return None;
+    }
+    let speeds: Vec<f64> = poses
+        .iter()
+        .map(|p| p.translation.vector.xy().norm())
+        .collect();
+    let n = speeds.len() as f64;
+    let mean_age = (n - 1.0) / 2.0;
+    let mean_speed = speeds.iter().sum::<f64>() / n;
+    let (covariance, variance) = speeds
+        .iter()
+        .enumerate()
+        .fold((0.0, 0.0), |(c, v), (age, s)| {
+            let d = age as f64 - mean_age;
+            (c + d * (s - mean_speed), v + d * d)
+        });
+    let change = -covariance / variance; // metres a frame, per frame
+    let speed = (mean_speed + change * mean_age).max(0.0);
+    let turning = &poses[..poses.len().min(TURN_RATE_MOTIONS)];
+    let turn_rate = turning.iter().map(yaw).sum::<f64>() / turning.len() as f64;
+    let (mut x, mut y, mut heading) = (0.0f64, 0.0f64, 0.0f64);
+    let mut positions = Vec::with_capacity(WAYPOINTS);
+    for frame in 1..=WAYPOINTS * WAYPOINT_STRIDE {
+        let travel = (speed + frame as f64 * change).max(0.0);
+        // The turn per metre kept, but no more than half as fast again as
+        // now: a yaw rate measured at walking pace does not become a spin.
+        if speed > 0.0 {
+            heading += turn_rate * (travel / speed).min(MAX_TURN_GAIN);
+        }
+        x += travel * heading.cos();
+        y += travel * heading.sin();
+        if frame % WAYPOINT_STRIDE == 0 {
+            positions.push([x as f32, y as f32]);
+        }
+    }
+    Some(positions)
+}
+
 /// Waypoints from per-step outputs `[B, 10, 2]`: with a prior, its
-/// extrapolation plus the cumulated corrections; without, the cumulated
-/// steps (per sample, by the prior's presence).
-pub fn waypoints_on_prior(steps: Tensor<3>, prior: Option<&PriorTensors>) -> Tensor<3> {
+/// extrapolation (the accelerated one where `accelerated`, else constant
+/// velocity) plus the cumulated corrections; without, the cumulated steps
+/// (per sample, by the prior's presence).
+pub fn waypoints_on_prior(
+    steps: Tensor<3>,
+    prior: Option<&PriorTensors>,
+    accelerated: bool,
+) -> Tensor<3> {
     match prior {
         Some(prior) => {
             let [b, _] = prior.present.dims();
             let present = prior.present.clone().reshape([b, 1, 1]);
             let scale =
                 present.clone() * (WAYPOINT_CORRECTION_M - WAYPOINT_STEP_M) + WAYPOINT_STEP_M;
-            prior.waypoints.clone() + (steps * scale).cumsum(1)
+            let base = if accelerated {
+                &prior.accelerated
+            } else {
+                &prior.waypoints
+            };
+            base.clone() + (steps * scale).cumsum(1)
         }
         None => (steps * WAYPOINT_STEP_M).cumsum(1),
     }

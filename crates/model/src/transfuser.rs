@@ -48,6 +48,11 @@ pub struct TransFuserConfig {
     ///
     /// [`FusionNetConfig::motion_history`]: crate::FusionNetConfig::motion_history
     pub motion_history: Option<usize>,
+    /// Whether the waypoints build on the accelerated extrapolation of the
+    /// motions ([`crate::prior::accelerated_positions`]) rather than on
+    /// constant velocity; false in checkpoints written before this field.
+    #[config(default = false)]
+    pub accelerated_base: bool,
 }
 
 #[derive(Module, Debug)]
@@ -62,6 +67,7 @@ pub struct TransFuser {
     command: Linear,
     pose: Linear,
     bev_decoder: BevDecoder,
+    accelerated_base: bool,
 }
 
 /// A Transformer over the pooled tokens of both streams at one scale; its
@@ -130,6 +136,7 @@ impl TransFuserConfig {
             command: LinearConfig::new(self.hidden, COMMANDS).init(device),
             pose: LinearConfig::new(self.hidden, POSE_DOF).init(device),
             bev_decoder: BevDecoderConfig::new(last, self.bev_channels).init(device),
+            accelerated_base: self.accelerated_base,
         }
     }
 
@@ -198,7 +205,7 @@ impl TransFuser {
             .waypoints
             .forward(fused.clone(), batch.goal.clone() / GOAL_SCALE_M);
         let head = HeadOutput {
-            waypoints: waypoints_on_prior(steps, Some(&batch.prior)),
+            waypoints: waypoints_on_prior(steps, Some(&batch.prior), self.accelerated_base),
             command_logits: self.command.forward(fused.clone()),
             relative_pose: pose_on_prior(self.pose.forward(fused), Some(&batch.prior)),
             bev_logits: self.bev_decoder.forward(bev),

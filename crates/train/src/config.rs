@@ -36,9 +36,13 @@ pub struct ModelChoice {
     #[serde(default = "default_motion_prior")]
     pub motion_prior: bool,
     /// How many motions the network reads: the prior, then the changes of
-    /// motion into it (1..=3; `fusenav_model::prior::MOTIONS`).
+    /// motion into it (1..=8; `fusenav_model::prior::MOTIONS`).
     #[serde(default = "default_motion_history")]
     pub motion_history: usize,
+    /// Whether the waypoints build on the accelerated extrapolation of the
+    /// motions (`fusenav_model::FusionNetConfig::accelerated_base`).
+    #[serde(default = "default_accelerated_base")]
+    pub accelerated_base: bool,
 }
 
 fn default_variant() -> String {
@@ -46,6 +50,10 @@ fn default_variant() -> String {
 }
 
 fn default_motion_prior() -> bool {
+    true
+}
+
+fn default_accelerated_base() -> bool {
     true
 }
 

@@ -101,11 +101,10 @@ pub fn sample(config: &FusionNetConfig, steps: usize) -> NavSample {
     NavSample {
         frames: (0..steps).map(|t| frame(config, t, true, true)).collect(),
         goal: [30.0, 2.0],
-        motions: [
-            Some([1.0, 0.05, 0.0, 0.0, 0.0, 0.01]),
-            Some([0.98, 0.05, 0.0, 0.0, 0.0, 0.009]),
-            Some([0.97, 0.04, 0.0, 0.0, 0.0, 0.009]),
-        ],
+        motions: std::array::from_fn(|age| {
+            let age = age as f32;
+            Some([1.0 - 0.015 * age, 0.05, 0.0, 0.0, 0.0, 0.01 - 0.0005 * age])
+        }),
     }
 }
 

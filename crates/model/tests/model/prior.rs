@@ -2,7 +2,7 @@
 //! before it, and which models read them.
 
 use burn::prelude::*;
-use fusenav_model::prior::{PriorTensors, MOTIONS};
+use fusenav_model::prior::{accelerated_positions, Motions, PriorTensors, MOTIONS};
 use fusenav_model::{NavBatch, Variant};
 
 use crate::common;
@@ -12,10 +12,9 @@ fn the_prior_extrapolates_at_constant_velocity() {
     let device = Device::flex();
     let straight = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     let slower = [0.99, 0.0, 0.0, 0.0, 0.0, 0.001];
-    let prior = PriorTensors::new(
-        &[[Some(straight), Some(slower), None], [None; MOTIONS]],
-        &device,
-    );
+    let mut first: Motions = [None; MOTIONS];
+    first[..2].copy_from_slice(&[Some(straight), Some(slower)]);
+    let prior = PriorTensors::new(&[first, [None; MOTIONS]], &device);
     let waypoints = common::values(prior.waypoints);
     for k in 0..10 {
         // Waypoint k is frame t + 2(k + 1): 2(k + 1) metres ahead.
@@ -30,13 +29,60 @@ fn the_prior_extrapolates_at_constant_velocity() {
     // Per change: the scaled difference (6) and its presence; the second
     // change of the first row lacks its older motion.
     let changes = common::values(prior.changes);
-    assert_eq!(changes.len(), 2 * 2 * 7);
+    assert_eq!(changes.len(), 2 * (MOTIONS - 1) * 7);
     assert!(
         changes[0] > 0.0 && changes[5] < 0.0,
         "accelerating, turning less: {changes:?}"
     );
     assert_eq!(changes[6], 1.0);
     assert!(changes[7..].iter().all(|&v| v == 0.0), "{changes:?}");
+    // Two motions make a change of speed: the accelerated base keeps it.
+    let accelerated = common::values(prior.accelerated);
+    assert!(accelerated[18] > waypoints[18] + 0.1, "{accelerated:?}");
+}
+
+/// The accelerated extrapolation keeps the fitted change of speed (down
+/// to a stop), averages a registration's noise over the window, and needs
+/// two motions in a row.
+#[test]
+fn the_accelerated_extrapolation_fits_the_change_of_speed() {
+    // 1 m a frame now, 0.01 m a frame more each frame: frame k travels 1 + 0.01 k.
+    let steady: Motions =
+        std::array::from_fn(|age| Some([1.0 - 0.01 * age as f32, 0.0, 0.0, 0.0, 0.0, 0.0]));
+    let expected_x = |frames: usize| (1..=frames).map(|k| 1.0 + 0.01 * k as f32).sum::<f32>();
+    let positions = accelerated_positions(&steady).unwrap();
+    assert_eq!(positions.len(), 10);
+    assert!(
+        (positions[9][0] - expected_x(20)).abs() < 1e-3,
+        "{positions:?}"
+    );
+    assert!(positions.iter().all(|p| p[1].abs() < 1e-6));
+    // Centimetre noise on each motion moves the 2 s point by less than a
+    // tenth of what the last two motions alone would say.
+    let noisy: Motions = std::array::from_fn(|age| {
+        let noise = if age % 2 == 0 { 0.01 } else { -0.01 };
+        steady[age].map(|mut m| {
+            m[0] += noise;
+            m
+        })
+    });
+    let error = (accelerated_positions(&noisy).unwrap()[9][0] - expected_x(20)).abs();
+    let mut last_two: Motions = [None; MOTIONS];
+    last_two[..2].copy_from_slice(&noisy[..2]);
+    let error_of_two = (accelerated_positions(&last_two).unwrap()[9][0] - expected_x(20)).abs();
+    assert!(error < 0.1 * error_of_two, "{error} against {error_of_two}");
+    // Braking comes to a stop and stays.
+    let braking: Motions =
+        std::array::from_fn(|age| Some([0.3 + 0.1 * age as f32, 0.0, 0.0, 0.0, 0.0, 0.0]));
+    let stop = accelerated_positions(&braking).unwrap();
+    assert!(
+        stop[9][0] > 0.0 && (stop[9][0] - stop[5][0]).abs() < 1e-6,
+        "{stop:?}"
+    );
+    // A gap after the newest motion leaves one: no change of speed to fit.
+    let mut gap = steady;
+    gap[1] = None;
+    assert!(accelerated_positions(&gap).is_none());
 }
 
 /// Two samples with the same prior, one accelerating into it and one
@@ -47,17 +93,11 @@ fn the_changes_of_motion_move_the_waypoints_of_a_network_that_reads_them() {
     let device = Device::flex();
     let config = common::small_config();
     let mut accelerating = common::sample(&config, 2);
-    accelerating.motions = [
-        Some([1.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
-        Some([0.98, 0.0, 0.0, 0.0, 0.0, 0.0]),
-        Some([0.96, 0.0, 0.0, 0.0, 0.0, 0.0]),
-    ];
+    accelerating.motions =
+        std::array::from_fn(|age| Some([1.0 - 0.02 * age as f32, 0.0, 0.0, 0.0, 0.0, 0.0]));
     let mut braking = accelerating.clone();
-    braking.motions = [
-        Some([1.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
-        Some([1.02, 0.0, 0.0, 0.0, 0.0, 0.0]),
-        Some([1.04, 0.0, 0.0, 0.0, 0.0, 0.0]),
-    ];
+    braking.motions =
+        std::array::from_fn(|age| Some([1.0 + 0.02 * age as f32, 0.0, 0.0, 0.0, 0.0, 0.0]));
     let batch = NavBatch::from_samples(&[accelerating, braking], &device).unwrap();
     for (history, reads) in [(Some(MOTIONS), true), (None, false)] {
         let model = config

@@ -20,17 +20,15 @@ fn streaming_equals_batched_windows_over_a_long_stream() {
             .collect()
     });
     let goals = [[30.0, 2.0], [25.0, -6.0]];
-    let motions = [
-        [
-            Some([1.0, 0.05, 0.0, 0.0, 0.0, 0.01]),
-            Some([0.97, 0.05, 0.0, 0.0, 0.0, 0.012]),
-            None,
-        ],
-        [
-            Some([0.4, -0.02, 0.0, 0.0, 0.0, -0.03]),
-            Some([0.45, -0.02, 0.0, 0.0, 0.0, -0.028]),
-            Some([0.5, -0.01, 0.0, 0.0, 0.0, -0.025]),
-        ],
+    // A gap after two motions in one row, braking in the other.
+    let motions: [fusenav_model::prior::Motions; 2] = [
+        std::array::from_fn(|age| {
+            (age < 2).then_some([1.0 - 0.03 * age as f32, 0.05, 0.0, 0.0, 0.0, 0.01])
+        }),
+        std::array::from_fn(|age| {
+            let age = age as f32;
+            Some([0.4 + 0.05 * age, -0.02, 0.0, 0.0, 0.0, -0.03 + 0.002 * age])
+        }),
     ];
     let model = config.init(&device).unwrap().valid();
     let goal = Tensor::from_data(TensorData::new(goals.concat(), [2, 2]), &device);

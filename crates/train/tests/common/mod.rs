@@ -36,6 +36,7 @@ pub fn tiny_config(root: &Path) -> TrainConfig {
             variant: "full".into(),
             motion_prior: true,
             motion_history: fusenav_model::prior::MOTIONS,
+            accelerated_base: true,
         },
         dataset: DatasetConfig {
             root: root.to_path_buf(),
