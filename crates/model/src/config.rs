@@ -40,9 +40,9 @@ pub struct FusionNetConfig {
     pub motion_history: Option<usize>,
     /// Whether the waypoints build on the accelerated extrapolation of the
     /// motions ([`crate::prior::accelerated_positions`]) rather than on
-    /// constant velocity; false in checkpoints written before this field.
-    #[config(default = false)]
-    pub accelerated_base: bool,
+    /// constant velocity; None (constant velocity) in checkpoints written
+    /// before this field.
+    pub accelerated_base: Option<bool>,
 }
 
 /// The motions a network of `motion_history` reads.

@@ -53,7 +53,7 @@ impl FusionNetConfig {
                 self.temporal_module.then_some(dim),
                 self.uses_motion_prior()
                     .then(|| motions_read(self.motion_history)),
-                self.accelerated_base,
+                self.accelerated_base.unwrap_or(false),
                 device,
             ),
         })

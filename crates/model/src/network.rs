@@ -88,7 +88,7 @@ impl Network {
                 let config = FusionNetConfig {
                     motion_prior,
                     motion_history: Some(motion_history),
-                    accelerated_base,
+                    accelerated_base: Some(accelerated_base),
                     ..FusionNetConfig::variant(variant)
                 };
                 Network::Fusion {
@@ -100,7 +100,7 @@ impl Network {
             ModelKind::Transfuser => {
                 let config = TransFuserConfig::new()
                     .with_motion_history(Some(motion_history))
-                    .with_accelerated_base(accelerated_base);
+                    .with_accelerated_base(Some(accelerated_base));
                 config.validate()?;
                 Network::Transfuser {
                     model: config.init(device),

@@ -50,9 +50,9 @@ pub struct TransFuserConfig {
     pub motion_history: Option<usize>,
     /// Whether the waypoints build on the accelerated extrapolation of the
     /// motions ([`crate::prior::accelerated_positions`]) rather than on
-    /// constant velocity; false in checkpoints written before this field.
-    #[config(default = false)]
-    pub accelerated_base: bool,
+    /// constant velocity; None (constant velocity) in checkpoints written
+    /// before this field.
+    pub accelerated_base: Option<bool>,
 }
 
 #[derive(Module, Debug)]
@@ -136,7 +136,7 @@ impl TransFuserConfig {
             command: LinearConfig::new(self.hidden, COMMANDS).init(device),
             pose: LinearConfig::new(self.hidden, POSE_DOF).init(device),
             bev_decoder: BevDecoderConfig::new(last, self.bev_channels).init(device),
-            accelerated_base: self.accelerated_base,
+            accelerated_base: self.accelerated_base.unwrap_or(false),
         }
     }
 

@@ -110,3 +110,31 @@ fn a_checkpoint_config_with_impossible_sizes_is_an_error() {
         );
     }
 }
+
+/// A `config.json` written before the motion-history fields loads as the
+/// network it built then: the prior alone, on constant velocity.
+#[test]
+fn a_config_without_the_motion_fields_reads_the_prior_alone() {
+    use burn::config::Config;
+    for (json, peer) in [
+        (serde_json::to_value(FusionNetConfig::new()).unwrap(), false),
+        (serde_json::to_value(TransFuserConfig::new()).unwrap(), true),
+    ] {
+        let mut json = json;
+        let fields = json.as_object_mut().unwrap();
+        assert!(fields.contains_key("accelerated_base"), "{fields:?}");
+        fields.remove("motion_history");
+        fields.remove("accelerated_base");
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("config.json");
+        std::fs::write(&path, serde_json::to_vec(&json).unwrap()).unwrap();
+        let (history, base) = if peer {
+            let c = TransFuserConfig::load(&path).unwrap();
+            (c.motion_history, c.accelerated_base)
+        } else {
+            let c = FusionNetConfig::load(&path).unwrap();
+            (c.motion_history, c.accelerated_base)
+        };
+        assert_eq!((history, base), (None, None));
+    }
+}
