@@ -146,7 +146,9 @@ fn data_parallel_training_splits_each_batch_over_the_devices() {
     let (a, b) = (&single.history, &parallel.history);
     assert_eq!(a.len(), b.len());
     assert_eq!(a[0].steps, b[0].steps, "the same optimiser steps");
-    assert!(b[1].train_loss < b[0].train_loss, "the loss falls: {b:?}");
+    // On the validation frames: the training loss of 8 augmented samples
+    // moves with the draws of the augmentations more than 4 steps lower it.
+    assert!(b[1].val_loss < b[0].val_loss, "the loss falls: {a:?} {b:?}");
     // Batch norm sees each device's share alone, so the curves are close, not equal.
     for (x, y) in a.iter().zip(b) {
         assert!(
