@@ -121,17 +121,26 @@ pub fn run(args: SynthArgs) -> anyhow::Result<()> {
 /// waypoint horizon.
 const SPEED_CHANGE_FRAMES: usize = 20;
 const SPEED_CHANGE_MPS: f32 = 1.0;
+/// A sample counts as off its line (recovering from a swerve) beyond this.
+const SWERVE_OFF_LINE_M: f32 = 0.2;
 
 /// The expert's reasons over the samples of each part of the `gt` split,
 /// as a Markdown table.
 fn plan(config: &SynthConfig) -> anyhow::Result<String> {
+    use fusenav_core::nav::HORIZON;
     use fusenav_kitti::dataset::{Part, Split, WindowConfig};
     use fusenav_kitti::sidecar::DriveReason;
     let parts = [Part::Train, Part::Val, Part::Test];
     // Per part: sequences, samples, samples per reason, samples whose speed
     // changes by more than 1 m/s within 2 s while a reason other than free
-    // road shapes the drive.
-    let mut tally = [(0usize, 0usize, [0usize; DriveReason::ALL.len()], 0usize); 3];
+    // road shapes the drive, samples off the line (recovering from a swerve).
+    let mut tally = [(
+        0usize,
+        0usize,
+        [0usize; DriveReason::ALL.len()],
+        0usize,
+        0usize,
+    ); 3];
     let window = WindowConfig::default();
     for sequence in &config.sequences {
         let part = parts
@@ -148,8 +157,16 @@ fn plan(config: &SynthConfig) -> anyhow::Result<String> {
         let entry = &mut tally[part];
         entry.0 += 1;
         for frame in window.valid_frames(records.len()) {
+            // As the sample set leaves them out: a swerve's onset ahead.
+            let horizon = frame..=(frame + HORIZON).min(records.len() - 1);
+            if horizon.into_iter().any(|k| renderer.swerving(k)) {
+                continue;
+            }
             let record = &records[frame];
             entry.1 += 1;
+            if renderer.swerve_offset_m(frame).abs() > SWERVE_OFF_LINE_M {
+                entry.4 += 1;
+            }
             let reason = DriveReason::ALL
                 .iter()
                 .position(|&r| r == record.reason)
@@ -168,16 +185,16 @@ fn plan(config: &SynthConfig) -> anyhow::Result<String> {
     for reason in DriveReason::ALL {
         table += &format!(" {} |", reason.name());
     }
-    table += " speed change > 1 m/s in 2 s |\n|---|---|---|";
-    table += &"---|".repeat(DriveReason::ALL.len() + 1);
+    table += " speed change > 1 m/s in 2 s | off the line |\n|---|---|---|";
+    table += &"---|".repeat(DriveReason::ALL.len() + 2);
     table += "\n";
-    for (part, (sequences, samples, reasons, changes)) in parts.iter().zip(tally) {
+    for (part, (sequences, samples, reasons, changes, off_line)) in parts.iter().zip(tally) {
         let share = |n: usize| 100.0 * n as f64 / samples.max(1) as f64;
         table += &format!("| {part} | {sequences} | {samples} |");
         for n in reasons {
             table += &format!(" {:.1} % |", share(n));
         }
-        table += &format!(" {:.1} % |\n", share(changes));
+        table += &format!(" {:.1} % | {:.1} % |\n", share(changes), share(off_line));
     }
     Ok(table)
 }

@@ -15,7 +15,7 @@ use nalgebra::{Matrix3, Matrix4, Vector3};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::corrupt::{Corruption, SEVERITIES};
+use crate::corrupt::{Corruption, Target, SEVERITIES};
 use crate::sample::SampleData;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -161,6 +161,9 @@ pub fn corrupt(sample: &mut SampleData, config: &AugmentConfig, rng: &mut impl R
     for frame in &mut sample.history {
         corruption.apply(frame, severity, rng);
     }
+    if corruption.target() == Target::Lidar {
+        sample.registered_motion = None;
+    }
     corruption.health(severity)
 }
 
@@ -219,6 +222,7 @@ pub fn flip(sample: &mut SampleData) {
     mirror_motion(&mut t.relative_pose);
     t.command = t.command.mirrored();
     sample.past_motion.iter_mut().for_each(mirror_motion);
+    registered_motions(sample).for_each(mirror_motion);
     let old = sample.bev.clone();
     for row in 0..BEV_ROWS {
         for col in 0..BEV_COLS {
@@ -275,7 +279,12 @@ fn transform_points(sample: &mut SampleData, m: Matrix3<f64>) {
     for motion in &mut sample.past_motion {
         transform_motion(&mf, motion);
     }
+    registered_motions(sample).for_each(|motion| transform_motion(&mf, motion));
     sample.bev = resample_bev(&sample.bev, &inverse);
+}
+
+fn registered_motions(sample: &mut SampleData) -> impl Iterator<Item = &mut RelativePose> {
+    sample.registered_motion.iter_mut().flatten().flatten()
 }
 
 /// A motion (translation, rotation vector) seen in a mirror: reflection by

@@ -44,6 +44,13 @@ pub struct SampleData {
     /// Never a network input: the constant-velocity baseline of the
     /// evaluation extrapolates it.
     pub past_motion: Vec<RelativePose>,
+    /// The LiDAR odometry of each history frame (its scan registered onto
+    /// the one before; None for the first, or where registration failed),
+    /// where the loader had it at hand (the trainer's cache): augmentations
+    /// move it with the points, a LiDAR corruption drops it (the network's
+    /// input then registers the corrupted scans). None: registered from the
+    /// scans when the input is prepared.
+    pub registered_motion: Option<Vec<Option<RelativePose>>>,
 }
 
 impl SampleData {
@@ -111,11 +118,16 @@ impl SampleSet {
                 has_bev,
             });
         }
+        let samples = index
+            .samples
+            .into_iter()
+            .filter(|sample| !swerves_ahead(&sequences[sample.sequence], sample.frame))
+            .collect();
         Ok(Self {
             part: index.part,
             window,
             sequences,
-            samples: index.samples,
+            samples,
         })
     }
 
@@ -213,6 +225,7 @@ impl SampleSet {
             bev,
             tags: data.tags.as_ref().map(|tags| tags[t].clone()),
             past_motion,
+            registered_motion: None,
         })
     }
 
@@ -229,6 +242,17 @@ impl SampleSet {
         }
         Ok(occupancy_from_scans(scans.iter().map(|(p, s)| (*p, s))))
     }
+}
+
+/// Whether the ego swerves off its line on purpose at frame `t` or within
+/// the horizon of its targets (the recovery data's onsets): a future that no
+/// sensor explains.
+fn swerves_ahead(data: &SequenceData, t: usize) -> bool {
+    data.tags.as_ref().is_some_and(|tags| {
+        tags[t..tags.len().min(t + HORIZON + 1)]
+            .iter()
+            .any(|r| r.swerving)
+    })
 }
 
 /// Opens a sample set from a config file's `[dataset]` table, with the root

@@ -68,6 +68,7 @@ fn sample(yaw_rate: f64) -> SampleData {
         bev,
         tags: None,
         past_motion: vec![[0.0; 6]],
+        registered_motion: None,
     }
 }
 
@@ -288,4 +289,51 @@ fn training_corruptions_cover_the_window_and_report_the_health() {
         [Corruption::LidarFog, Corruption::Darkness]
     );
     assert!(toml::from_str::<AugmentConfig>("held_out_corruptions = [\"fogg\"]").is_err());
+}
+
+#[test]
+fn registered_motions_move_with_the_points_and_a_lidar_corruption_drops_them() {
+    let mut original = sample(0.5f64.to_radians());
+    original.past_motion = vec![[0.8, 0.05, 0.01, 0.001, -0.002, 0.012]];
+    original.registered_motion = Some(vec![Some(original.past_motion[0]), None]);
+    let geometric = AugmentConfig {
+        flip_prob: 1.0,
+        rotate_prob: 1.0,
+        scale_prob: 1.0,
+        ..AugmentConfig::none()
+    };
+    let mut moved = original.clone();
+    augment(
+        &mut moved,
+        &geometric,
+        &mut rand_chacha::ChaCha8Rng::seed_from_u64(5),
+    );
+    // The ground-truth motion moves with the points: the registered one alike.
+    assert_ne!(moved.past_motion, original.past_motion);
+    assert_eq!(
+        moved.registered_motion,
+        Some(vec![Some(moved.past_motion[0]), None])
+    );
+    let always = AugmentConfig {
+        corruption_prob: 1.0,
+        ..AugmentConfig::default()
+    };
+    let (mut kept, mut dropped) = (0, 0);
+    for seed in 0..100 {
+        let mut s = original.clone();
+        let health = corrupt(
+            &mut s,
+            &always,
+            &mut rand_chacha::ChaCha8Rng::seed_from_u64(seed),
+        );
+        let lidar_hit = health[1] < 1.0;
+        assert_eq!(s.registered_motion.is_none(), lidar_hit, "seed {seed}");
+        if lidar_hit {
+            dropped += 1;
+        } else {
+            assert_eq!(s.registered_motion, original.registered_motion);
+            kept += 1;
+        }
+    }
+    assert!(kept > 10 && dropped > 10, "{kept} kept, {dropped} dropped");
 }

@@ -34,7 +34,7 @@ use serde::Serialize;
 
 use controller::{Controller, PlanReading};
 use infractions::{penalty, Event, Infraction};
-use policy::{DrivingPolicy, StepContext};
+use policy::{DrivingPolicy, Expert, Plan, StepContext};
 use vehicle::{Bicycle, Controls};
 
 /// The goal the policy is given lies this far ahead along the route.
@@ -148,11 +148,28 @@ pub fn collision_is_ours(ego: &UprightBox, other: &UprightBox) -> bool {
     along > -ego.half.x
 }
 
+/// The steps the expert drives before the policy takes over: the policy
+/// sees every frame from the first, so that its temporal state and its
+/// motion history hold the last 0.9 s when it takes the wheel, as nuPlan's
+/// planners get the logged past of the ego.
+pub const TAKEOVER_STEPS: usize = fusenav_core::nav::MOTIONS + 1;
+
 /// What a drive may change of the route's rules.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug)]
 pub struct DriveOptions {
     /// The route's time limit (default: twice the expert's time plus 20 s).
     pub time_limit_s: Option<f32>,
+    /// The steps the expert drives first ([`TAKEOVER_STEPS`]).
+    pub takeover_steps: usize,
+}
+
+impl Default for DriveOptions {
+    fn default() -> Self {
+        Self {
+            time_limit_s: None,
+            takeover_steps: TAKEOVER_STEPS,
+        }
+    }
 }
 
 /// Drives `world`'s route with `policy`.
@@ -251,7 +268,7 @@ pub fn drive(
         ));
         let yaw_rate = (car.yaw - last_yaw) / FRAME_DT_S;
         last_yaw = car.yaw;
-        let plan = policy.plan(&StepContext {
+        let context = StepContext {
             step,
             time_s,
             pose,
@@ -260,7 +277,16 @@ pub fn drive(
             goal: [local.x as f32, local.y as f32],
             world,
             scene: &scene,
-        })?;
+        };
+        let own = policy.plan(&context)?;
+        let plan = if step < options.takeover_steps {
+            Plan {
+                fusion_weights: own.fusion_weights,
+                ..Expert.plan(&context)?
+            }
+        } else {
+            own
+        };
         let (controls, reading) = controller.step(&plan.waypoints, car.speed_m_s, FRAME_DT_S);
         records.push(StepRecord {
             step,

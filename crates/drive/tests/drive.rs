@@ -70,6 +70,15 @@ fn the_expert_drives_its_routes_cleanly_and_constant_velocity_does_not() {
         .iter()
         .map(|w| drive(w, &mut ConstantVelocity, DriveOptions::default()).unwrap())
         .collect();
+    // Until the policy takes over, the expert drives; then the policy.
+    let late = DriveOptions {
+        takeover_steps: 20,
+        ..DriveOptions::default()
+    };
+    let late = drive(&worlds[0], &mut ConstantVelocity, late).unwrap();
+    assert_eq!(late.poses[..20], expert[0].poses[..20]);
+    assert_eq!(cv[0].poses[..9], expert[0].poses[..9]);
+    assert_ne!(cv[0].poses[..20], expert[0].poses[..20]);
     let (e, c) = (summarise(&expert), summarise(&cv));
     assert!(
         c.driving_score < e.driving_score,
@@ -119,6 +128,7 @@ fn a_network_drives_from_the_rendered_sensors() {
         // Three seconds of driving: an untrained network may just stand.
         let options = DriveOptions {
             time_limit_s: Some(3.0),
+            ..DriveOptions::default()
         };
         drive(&world, &mut driver, options).unwrap()
     };

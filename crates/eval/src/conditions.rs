@@ -145,6 +145,7 @@ mod tests {
                 lead: None,
                 stop_m: None,
             }),
+            swerving: false,
         }
     }
 

@@ -106,6 +106,10 @@ pub struct FrameRecord {
     /// sequences generated before the expert existed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub expert: Option<ExpertRecord>,
+    /// The ego is swerving off its line on purpose (the recovery data): no
+    /// sample whose future holds such a frame is an example to learn from.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub swerving: bool,
 }
 
 /// Why the expert driver drives as it does at a frame.
@@ -432,6 +436,7 @@ mod tests {
                 lead: None,
                 stop_m: Some(12.5),
             }),
+            swerving: index == 2,
         }
     }
 

@@ -147,7 +147,8 @@ pub struct NavSample {
 impl NavSample {
     /// The network input of a sample: its last `steps` frames prepared as
     /// the runtime prepares a streamed frame, the goal of its targets, and
-    /// the motions between its scans ([`window_motions`]).
+    /// the motions between its scans ([`window_motions`], or the sample's
+    /// registered motions where it carries them).
     pub fn from_sample(
         sample: &SampleData,
         steps: usize,
@@ -165,11 +166,22 @@ impl NavSample {
                 FrameInput::from_frame(frame, preprocess_config).map_err(|e| frame_error(frame, e))
             })
             .collect::<Result<_, _>>()?;
-        let scans: Vec<_> = sample.history.iter().map(|f| f.scan.present()).collect();
+        let motions = match &sample.registered_motion {
+            Some(registered) => std::array::from_fn(|age| {
+                registered
+                    .len()
+                    .checked_sub(1 + age)
+                    .and_then(|k| registered[k])
+            }),
+            None => {
+                let scans: Vec<_> = sample.history.iter().map(|f| f.scan.present()).collect();
+                window_motions(&scans, &preprocess_config.registration)
+            }
+        };
         Ok(Self {
             frames,
             goal: sample.targets.goal,
-            motions: window_motions(&scans, &preprocess_config.registration),
+            motions,
         })
     }
 }

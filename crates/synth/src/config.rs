@@ -105,6 +105,10 @@ pub struct SequenceConfig {
     /// Scenario changes, in frame order, the first at frame 0.
     #[serde(rename = "scenario")]
     pub scenarios: Vec<ScenarioChange>,
+    /// The recovery data: the expert swerves off its line now and then and
+    /// steers back ([`crate::trajectory::Swerve`]), so that a model learns
+    /// to come back once it has drifted.
+    pub swerves: bool,
 }
 
 impl Default for SequenceConfig {
@@ -116,6 +120,7 @@ impl Default for SequenceConfig {
             start_frame: 0,
             frames: 200,
             scenarios: vec![ScenarioChange::default()],
+            swerves: false,
         }
     }
 }

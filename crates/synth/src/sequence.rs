@@ -21,7 +21,7 @@ use crate::light::{EgoAxes, Environment};
 use crate::noise::hash;
 use crate::scene::{FrameScene, World};
 use crate::traffic::{self, TrafficPlan};
-use crate::trajectory::{Trajectory, EXPERT_ROAD_AHEAD_FRAMES, ROAD_MARGIN_FRAMES};
+use crate::trajectory::{Swerve, Trajectory, EXPERT_ROAD_AHEAD_FRAMES, ROAD_MARGIN_FRAMES};
 
 /// Ids of the signals (below the agents', above the static scenery's) and
 /// of the expert world's agents (above the other agents').
@@ -31,6 +31,9 @@ const FIRST_EXPERT_AGENT_ID: u32 = FIRST_AGENT_ID + 500_000;
 /// Streams of randomness drawn from a frame's seed.
 const CAMERA_STREAM: u64 = 1;
 const LIDAR_STREAM: u64 = 2;
+/// The swerves' own stream of a sequence's seed: a sequence with swerves
+/// has the same world and traffic as without.
+const SWERVE_STREAM: u64 = 3;
 
 /// Everything generated for one frame.
 pub struct FrameOutput {
@@ -52,6 +55,8 @@ pub struct SequenceRenderer<'c> {
     /// The lights and crossings the expert drove by, when it drove (a
     /// closed-loop drive judges another driver by them).
     pub expert_world: Option<ExpertWorld>,
+    /// Where the ego swerves off its line (the recovery data).
+    pub swerves: Vec<Swerve>,
     seed: u64,
     sun_azimuth: f32,
 }
@@ -117,6 +122,7 @@ impl<'c> SequenceRenderer<'c> {
         let mut expert = None;
         let mut expert_world = None;
         let mut agents = Vec::new();
+        let mut swerves = Vec::new();
         if let Some(plan) = plan {
             let road = &layout.roads.roads[0];
             let drive = expert::drive(
@@ -127,7 +133,12 @@ impl<'c> SequenceRenderer<'c> {
                 true,
                 trajectory.len(),
             );
-            trajectory = trajectory.driven(road, &drive.s);
+            if sequence.swerves {
+                let mut swerve_rng = ChaCha8Rng::seed_from_u64(hash(seed, SWERVE_STREAM, 0));
+                let (first, last) = (drive.s[0], drive.s[drive.s.len() - 1]);
+                swerves = Swerve::along(&mut swerve_rng, first, last);
+            }
+            trajectory = trajectory.driven(road, &drive.s, &swerves);
             agents = expert_agents(
                 &mut rng,
                 &plan.world,
@@ -169,6 +180,7 @@ impl<'c> SequenceRenderer<'c> {
             world,
             expert,
             expert_world,
+            swerves,
             seed,
             sun_azimuth,
         })
@@ -223,7 +235,22 @@ impl<'c> SequenceRenderer<'c> {
             dynamic_nearby,
             objects,
             expert: self.expert.as_ref().map(|records| records[index].clone()),
+            swerving: self.swerving(index),
         }
+    }
+
+    /// Whether the ego swerves off its line at frame `index` (a swerve's
+    /// onset: the recovery data's frames that no sensor explains).
+    pub fn swerving(&self, index: usize) -> bool {
+        let s = self.trajectory.ego_s[index];
+        self.swerves.iter().any(|w| w.in_onset(s))
+    }
+
+    /// The ego's offset from its line at frame `index` by its swerves, metres
+    /// (positive to the left).
+    pub fn swerve_offset_m(&self, index: usize) -> f32 {
+        let s = self.trajectory.ego_s[index];
+        self.swerves.iter().map(|w| w.offset_at(s).0).sum()
     }
 
     pub fn frame(&self, index: usize) -> FrameOutput {

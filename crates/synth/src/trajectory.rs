@@ -159,8 +159,9 @@ impl Trajectory {
 
     /// The same route driven as `s` says (the ego's arc length along
     /// `road`, the ego road laid along `road_line`, at each 10 Hz frame):
-    /// on the road's line, level sideways, pitched with its slope.
-    pub fn driven(&self, road: &Road, s: &[f32]) -> Self {
+    /// on the road's line, or beside it where a swerve takes it, level
+    /// sideways, pitched with its slope.
+    pub fn driven(&self, road: &Road, s: &[f32], swerves: &[Swerve]) -> Self {
         let velo_poses = s
             .iter()
             .map(|&s| {
@@ -170,9 +171,15 @@ impl Trajectory {
                 let (ahead, _) = road.sample(s + HEADING_BASE_M);
                 let (behind, _) = road.sample(s - HEADING_BASE_M);
                 let chord = ahead - behind;
+                let heading = chord.y.atan2(chord.x);
+                let (offset, rate) = swerves
+                    .iter()
+                    .map(|w| w.offset_at(s))
+                    .fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+                let left = V3::new(-heading.sin(), heading.cos(), 0.0);
                 velo_pose_on_ground(
-                    p,
-                    chord.y.atan2(chord.x),
+                    p + left * offset,
+                    heading + rate.atan(),
                     chord.z / chord.xy().norm().max(1e-3),
                 )
             })
@@ -339,6 +346,78 @@ impl Route {
     }
 }
 
+/// A swerve of the recovery data: from arc length `start_s` the ego leaves
+/// its line sideways by `offset_m` (positive to the left) over `onset_m`,
+/// then steers back onto it over `recover_m`. What a driven model meets once
+/// it has drifted, and how the expert gets back: the recovery is the
+/// example, the onset not (nothing the sensors see causes it).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Swerve {
+    pub start_s: f32,
+    pub onset_m: f32,
+    pub recover_m: f32,
+    pub offset_m: f32,
+}
+
+/// Swerves start this far apart along the route, metres.
+const SWERVE_GAP_M: std::ops::Range<f32> = 40.0..90.0;
+const SWERVE_ONSET_M: std::ops::Range<f32> = 8.0..14.0;
+const SWERVE_RECOVER_M: std::ops::Range<f32> = 18.0..35.0;
+/// Within the ego lane (its lines at -1.95 and +1.75 m): the ego's side
+/// stays clear of the parked cars and of the oncoming lane.
+const SWERVE_LEFT_M: std::ops::Range<f32> = 0.5..1.3;
+const SWERVE_RIGHT_M: std::ops::Range<f32> = 0.5..1.0;
+
+impl Swerve {
+    /// The swerves along arc lengths `from_s..to_s`, one every
+    /// [`SWERVE_GAP_M`], to either side.
+    pub fn along(rng: &mut impl Rng, from_s: f32, to_s: f32) -> Vec<Swerve> {
+        let mut swerves = Vec::new();
+        let mut start_s = from_s + rng.random_range(SWERVE_GAP_M);
+        loop {
+            let swerve = Swerve {
+                start_s,
+                onset_m: rng.random_range(SWERVE_ONSET_M),
+                recover_m: rng.random_range(SWERVE_RECOVER_M),
+                offset_m: if rng.random_bool(0.5) {
+                    rng.random_range(SWERVE_LEFT_M)
+                } else {
+                    -rng.random_range(SWERVE_RIGHT_M)
+                },
+            };
+            if swerve.start_s + swerve.onset_m + swerve.recover_m > to_s {
+                return swerves;
+            }
+            start_s += swerve.onset_m + swerve.recover_m + rng.random_range(SWERVE_GAP_M);
+            swerves.push(swerve);
+        }
+    }
+
+    /// The lateral offset at arc length `s` and its rate along the route
+    /// (metres per metre): a smoothstep out, a smoothstep back.
+    pub fn offset_at(&self, s: f32) -> (f32, f32) {
+        let smooth = |x: f32| (x * x * (3.0 - 2.0 * x), 6.0 * x * (1.0 - x));
+        let u = s - self.start_s;
+        if u <= 0.0 || u >= self.onset_m + self.recover_m {
+            (0.0, 0.0)
+        } else if u < self.onset_m {
+            let (f, df) = smooth(u / self.onset_m);
+            (self.offset_m * f, self.offset_m * df / self.onset_m)
+        } else {
+            let (f, df) = smooth((u - self.onset_m) / self.recover_m);
+            (
+                self.offset_m * (1.0 - f),
+                -self.offset_m * df / self.recover_m,
+            )
+        }
+    }
+
+    /// Whether arc length `s` is on the way out.
+    pub fn in_onset(&self, s: f32) -> bool {
+        (self.start_s..self.start_s + self.onset_m).contains(&s)
+    }
+}
+
 /// The Velodyne pose above ground point `p`: heading `heading`, level
 /// sideways, pitched with the road's `slope` (rise over run).
 pub fn velo_pose_on_ground(p: V3, heading: f32, slope: f32) -> Pose {
@@ -371,5 +450,35 @@ mod tests {
         assert!(speeds.iter().all(|&v| v < 14.0));
         assert!(speeds.iter().copied().fold(0.0, f64::max) > 6.0);
         assert!(a.ego_s.windows(2).all(|w| w[1] >= w[0] - 0.5));
+    }
+
+    #[test]
+    fn a_swerve_leaves_the_line_smoothly_and_comes_back() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let swerves = Swerve::along(&mut rng, 0.0, 1000.0);
+        assert!((8..=20).contains(&swerves.len()), "{}", swerves.len());
+        for pair in swerves.windows(2) {
+            let end = pair[0].start_s + pair[0].onset_m + pair[0].recover_m;
+            assert!(pair[1].start_s >= end + SWERVE_GAP_M.start);
+        }
+        let w = swerves[0];
+        let mut previous = w.offset_at(w.start_s - 1.0).0;
+        assert_eq!(previous, 0.0);
+        let mut peak: f32 = 0.0;
+        let mut s = w.start_s - 1.0;
+        while s < w.start_s + w.onset_m + w.recover_m + 1.0 {
+            s += 0.05;
+            let (offset, rate) = w.offset_at(s);
+            // Continuous, its rate the slope of the offset, within the lane.
+            assert!((offset - previous).abs() <= 0.05 * rate.abs() + 1e-3);
+            assert!(rate.abs() < 0.25, "{rate}");
+            assert!((-1.0..=1.3).contains(&offset), "{offset}");
+            peak = peak.max(offset.abs());
+            previous = offset;
+        }
+        assert!((peak - w.offset_m.abs()).abs() < 1e-2);
+        assert_eq!(w.offset_at(s).0, 0.0);
+        assert!(w.in_onset(w.start_s + 0.5 * w.onset_m));
+        assert!(!w.in_onset(w.start_s + w.onset_m + 1.0));
     }
 }

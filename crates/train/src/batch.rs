@@ -2,11 +2,15 @@
 //! network input prepared on a loader thread, the targets kept as plain
 //! numbers until the batch is stacked into tensors.
 
+use std::collections::HashMap;
+use std::sync::Mutex;
+
 use burn::prelude::*;
 use fusenav_core::nav::{RelativePose, Waypoints, POSE_DOF, WAYPOINTS};
-use fusenav_data::SampleData;
+use fusenav_data::{SampleData, SampleSet};
+use fusenav_model::prior::motion_prior;
 use fusenav_model::{ModelError, NavSample};
-use fusenav_points::PreprocessConfig;
+use fusenav_points::{PreprocessConfig, RegistrationConfig};
 
 /// A sample ready for a step: the network input and its targets.
 #[derive(Clone, Debug)]
@@ -96,5 +100,56 @@ impl TargetTensors {
             bev: Tensor::from_data(TensorData::new(bev, [cells]), device),
             health: Tensor::from_data(TensorData::new(health, [b, 2]), device),
         }
+    }
+}
+
+/// The registered motion of each frame of a sample set (its clean scan onto
+/// the frame before's), computed once: the eight samples whose motion
+/// history holds a frame read it, in every epoch, and the registration is
+/// what a sample's loading costs most.
+pub struct MotionCache {
+    config: RegistrationConfig,
+    /// By (sequence of the set, frame).
+    motions: Mutex<HashMap<(usize, usize), Option<RelativePose>>>,
+}
+
+impl MotionCache {
+    pub fn new(config: RegistrationConfig) -> Self {
+        Self {
+            config,
+            motions: Mutex::default(),
+        }
+    }
+
+    /// Sets `sample.registered_motion` (sample `index` of `set`, as loaded,
+    /// before any augmentation) from the cache, registering the frames not
+    /// in it; leaves it None where the history is not consecutive frames.
+    pub fn fill(&self, set: &SampleSet, index: usize, sample: &mut SampleData) {
+        let sequence = set.samples()[index].sequence;
+        let history = &sample.history;
+        if history.windows(2).any(|w| w[0].index + 1 != w[1].index) {
+            return;
+        }
+        let motions = history
+            .iter()
+            .enumerate()
+            .map(|(i, frame)| {
+                let previous = &history[i.checked_sub(1)?];
+                let key = (sequence, frame.index);
+                if let Some(&motion) = self.lock().get(&key) {
+                    return motion;
+                }
+                let motion =
+                    motion_prior(previous.scan.present(), frame.scan.present(), &self.config);
+                self.lock().insert(key, motion);
+                motion
+            })
+            .collect();
+        sample.registered_motion = Some(motions);
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, HashMap<(usize, usize), Option<RelativePose>>> {
+        // A worker that panicked left whole entries: the map stays valid.
+        self.motions.lock().unwrap_or_else(|e| e.into_inner())
     }
 }

@@ -25,7 +25,7 @@ use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
 
-use crate::batch::{prepare, Prepared};
+use crate::batch::{prepare, MotionCache, Prepared};
 use crate::checkpoint::{load_checkpoint, replace_dir, save_checkpoint, State};
 use crate::config::TrainConfig;
 use crate::error::{checkpoint, io, TrainError};
@@ -146,6 +146,7 @@ pub fn train(
         total_steps: steps_per_epoch * recipe.max_epochs,
         steps_this_run: 0,
         last_dir,
+        motions: Arc::new(MotionCache::new(network.preprocess_config().registration)),
     };
     let started = Instant::now();
     let mut stop = StopReason::MaxEpochs;
@@ -232,6 +233,8 @@ struct Run<'a> {
     total_steps: usize,
     steps_this_run: usize,
     last_dir: PathBuf,
+    /// The training set's registered motions, kept across epochs.
+    motions: Arc<MotionCache>,
 }
 
 /// The sums of an epoch's training.
@@ -264,12 +267,14 @@ impl Run<'_> {
         );
         let (set, augment_config, seed) =
             (train_set.clone(), self.config.augment.clone(), recipe.seed);
+        let motions = self.motions.clone();
         Loader::spawn(
             order,
             recipe.workers,
             2 * recipe.batch_size,
             move |position, index| {
                 let mut sample = set.load(index).map_err(|e| e.to_string())?;
+                motions.fill(&set, index, &mut sample);
                 let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(
                     seed ^ ((epoch as u64) << 32 | position as u64)
                         .wrapping_mul(0x9E37_79B9_7F4A_7C15),

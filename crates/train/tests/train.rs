@@ -10,7 +10,7 @@ use burn::prelude::*;
 use fusenav_data::SampleSet;
 use fusenav_kitti::dataset::Part;
 use fusenav_model::prior::MOTIONS;
-use fusenav_model::{FusionNetConfig, Network, Variant};
+use fusenav_model::{FusionNetConfig, NavSample, Network, Variant};
 use fusenav_train::batch::{prepare, Prepared};
 use fusenav_train::log::read_metrics;
 use fusenav_train::step::batch_gradients;
@@ -257,4 +257,48 @@ impl ModuleVisitor for CompareGradients {
             self.worst = (relative, param.id.to_string());
         }
     }
+}
+
+#[test]
+fn cached_motions_are_the_registered_ones_and_move_with_a_flip() {
+    use fusenav_data::augment::flip;
+    use fusenav_train::batch::MotionCache;
+    let dir = tempfile::tempdir().unwrap();
+    common::tiny_dataset(dir.path());
+    let config = common::tiny_config(dir.path());
+    let set = SampleSet::open(&config.dataset, Part::Train).unwrap();
+    let preprocess = fusenav_points::PreprocessConfig::default();
+    let cache = MotionCache::new(preprocess.registration);
+    let steps = config.dataset.window.history;
+    let mut registered = 0;
+    // Twice over: the second pass reads what the first registered.
+    for i in (0..set.len()).chain(0..set.len()) {
+        let plain = set.load(i).unwrap();
+        let mut cached = plain.clone();
+        cache.fill(&set, i, &mut cached);
+        let motions = |s: &fusenav_data::SampleData| {
+            NavSample::from_sample(s, steps, &preprocess)
+                .unwrap()
+                .motions
+        };
+        assert_eq!(motions(&cached), motions(&plain), "sample {i}");
+        registered += motions(&plain).iter().flatten().count();
+        // Registering mirrored scans gives the mirrored motion.
+        let (mut flipped_plain, mut flipped_cached) = (plain.clone(), cached.clone());
+        flip(&mut flipped_plain);
+        flip(&mut flipped_cached);
+        for (a, b) in motions(&flipped_cached)
+            .iter()
+            .zip(&motions(&flipped_plain))
+        {
+            let (Some(a), Some(b)) = (a, b) else {
+                assert_eq!(a.is_some(), b.is_some());
+                continue;
+            };
+            for (x, y) in a.iter().zip(b) {
+                assert!((x - y).abs() < 2e-3, "sample {i}: {a:?} vs {b:?}");
+            }
+        }
+    }
+    assert!(registered > set.len(), "{registered} motions registered");
 }
