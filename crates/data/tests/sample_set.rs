@@ -136,3 +136,28 @@ fn delayed_loads_read_the_late_stream_and_only_it() {
         );
     }
 }
+
+#[test]
+fn samples_whose_future_holds_a_swerve_onset_are_left_out() {
+    use fusenav_kitti::sidecar::{frames_path, write_frames, FrameRecord, Light, Traffic, Weather};
+    let dir = tempfile::tempdir().unwrap();
+    let seq = build(dir.path());
+    let records: Vec<FrameRecord> = (0..FRAMES)
+        .map(|index| FrameRecord {
+            index,
+            light: Light::Day,
+            weather: Weather::Clear,
+            severity: 0,
+            traffic: Traffic::Normal,
+            dynamic_nearby: 0,
+            objects: Vec::new(),
+            expert: None,
+            swerving: index == 27,
+        })
+        .collect();
+    std::fs::create_dir_all(frames_path(&seq).parent().unwrap()).unwrap();
+    write_frames(&frames_path(&seq), &records).unwrap();
+    // Frames 3..=9 are samples; those whose 2 s (20 frames) reach frame 27 go.
+    let frames: Vec<usize> = open(&seq).samples().iter().map(|s| s.frame).collect();
+    assert_eq!(frames, vec![3, 4, 5, 6]);
+}
