@@ -127,7 +127,6 @@ const SWERVE_OFF_LINE_M: f32 = 0.2;
 /// The expert's reasons over the samples of each part of the `gt` split,
 /// as a Markdown table.
 fn plan(config: &SynthConfig) -> anyhow::Result<String> {
-    use fusenav_core::nav::HORIZON;
     use fusenav_kitti::dataset::{Part, Split, WindowConfig};
     use fusenav_kitti::sidecar::DriveReason;
     let parts = [Part::Train, Part::Val, Part::Test];
@@ -158,8 +157,8 @@ fn plan(config: &SynthConfig) -> anyhow::Result<String> {
         entry.0 += 1;
         for frame in window.valid_frames(records.len()) {
             // As the sample set leaves them out: a swerve's onset ahead.
-            let horizon = frame..=(frame + HORIZON).min(records.len() - 1);
-            if horizon.into_iter().any(|k| renderer.swerving(k)) {
+            let swerving = |k| renderer.swerving(k);
+            if fusenav_data::sample::swerve_onset_ahead(swerving, records.len(), frame) {
                 continue;
             }
             let record = &records[frame];

@@ -121,7 +121,12 @@ impl SampleSet {
         let samples = index
             .samples
             .into_iter()
-            .filter(|sample| !swerves_ahead(&sequences[sample.sequence], sample.frame))
+            .filter(|sample| {
+                let data = &sequences[sample.sequence];
+                !data.tags.as_ref().is_some_and(|tags| {
+                    swerve_onset_ahead(|k| tags[k].swerving, tags.len(), sample.frame)
+                })
+            })
             .collect();
         Ok(Self {
             part: index.part,
@@ -244,15 +249,11 @@ impl SampleSet {
     }
 }
 
-/// Whether the ego swerves off its line on purpose at frame `t` or within
-/// the horizon of its targets (the recovery data's onsets): a future that no
-/// sensor explains.
-fn swerves_ahead(data: &SequenceData, t: usize) -> bool {
-    data.tags.as_ref().is_some_and(|tags| {
-        tags[t..tags.len().min(t + HORIZON + 1)]
-            .iter()
-            .any(|r| r.swerving)
-    })
+/// Whether the ego swerves off its line on purpose (`swerving` of a frame,
+/// of `frames`) at frame `t` or within the horizon of its targets: a future
+/// that no sensor explains, so sample `t` is no example to learn from.
+pub fn swerve_onset_ahead(swerving: impl Fn(usize) -> bool, frames: usize, t: usize) -> bool {
+    (t..frames.min(t + HORIZON + 1)).any(swerving)
 }
 
 /// Opens a sample set from a config file's `[dataset]` table, with the root

@@ -249,8 +249,7 @@ impl<'c> SequenceRenderer<'c> {
     /// The ego's offset from its line at frame `index` by its swerves, metres
     /// (positive to the left).
     pub fn swerve_offset_m(&self, index: usize) -> f32 {
-        let s = self.trajectory.ego_s[index];
-        self.swerves.iter().map(|w| w.offset_at(s).0).sum()
+        Swerve::total_offset_at(&self.swerves, self.trajectory.ego_s[index]).0
     }
 
     pub fn frame(&self, index: usize) -> FrameOutput {

@@ -172,10 +172,7 @@ impl Trajectory {
                 let (behind, _) = road.sample(s - HEADING_BASE_M);
                 let chord = ahead - behind;
                 let heading = chord.y.atan2(chord.x);
-                let (offset, rate) = swerves
-                    .iter()
-                    .map(|w| w.offset_at(s))
-                    .fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+                let (offset, rate) = Swerve::total_offset_at(swerves, s);
                 let left = V3::new(-heading.sin(), heading.cos(), 0.0);
                 velo_pose_on_ground(
                     p + left * offset,
@@ -410,6 +407,14 @@ impl Swerve {
                 -self.offset_m * df / self.recover_m,
             )
         }
+    }
+
+    /// The offset and rate of all `swerves` at arc length `s`.
+    pub fn total_offset_at(swerves: &[Swerve], s: f32) -> (f32, f32) {
+        swerves
+            .iter()
+            .map(|w| w.offset_at(s))
+            .fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1))
     }
 
     /// Whether arc length `s` is on the way out.
