@@ -111,7 +111,7 @@ fn train_step(args: &TrainStepArgs, threads: usize) -> anyhow::Result<()> {
         &model.variant,
         model.motion_prior,
         model.motion_history,
-        model.accelerated_base,
+        model.waypoint_base(),
         &device,
     )?;
     let steps = network.steps();

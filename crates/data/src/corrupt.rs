@@ -25,7 +25,7 @@ pub enum Target {
 macro_rules! corruptions {
     ($($variant:ident = $name:literal, $target:ident;)*) => {
         #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
-        pub enum Corruption { $($variant),* }
+        pub enum Corruption { $(#[serde(rename = $name)] $variant),* }
 
         impl Corruption {
             pub const ALL: &'static [Corruption] = &[$(Corruption::$variant),*];

@@ -289,6 +289,11 @@ fn training_corruptions_cover_the_window_and_report_the_health() {
         [Corruption::LidarFog, Corruption::Darkness]
     );
     assert!(toml::from_str::<AugmentConfig>("held_out_corruptions = [\"fogg\"]").is_err());
+    // A run folder's copy of its config reads back (resume reads it).
+    let written = toml::to_string(&config).unwrap();
+    assert!(written.contains("\"lidar_fog\""), "{written}");
+    let read: AugmentConfig = toml::from_str(&written).unwrap();
+    assert_eq!(read.held_out_corruptions, config.held_out_corruptions);
 }
 
 #[test]

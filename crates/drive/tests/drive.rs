@@ -119,7 +119,7 @@ fn a_network_drives_from_the_rendered_sensors() {
         "full",
         true,
         fusenav_model::prior::MOTIONS,
-        true,
+        fusenav_model::prior::WaypointBase::AcceleratedOnGoalArc,
         &device,
     )
     .unwrap();

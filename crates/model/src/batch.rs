@@ -76,14 +76,15 @@ impl NavBatch {
             return Err(ModelError::RaggedSteps);
         }
         let frames: Vec<&FrameInput> = samples.iter().flat_map(|s| &s.frames).collect();
-        let goal: Vec<f32> = samples.iter().flat_map(|s| s.goal).collect();
+        let goals: Vec<[f32; 2]> = samples.iter().map(|s| s.goal).collect();
+        let goal: Vec<f32> = goals.iter().flatten().copied().collect();
         let motions: Vec<Motions> = samples.iter().map(|s| s.motions).collect();
         Ok(Self {
             frames: FrameTensors::from_frames(&frames, device)?,
             batch: samples.len(),
             steps,
             goal: Tensor::from_data(TensorData::new(goal, [samples.len(), 2]), device),
-            prior: PriorTensors::new(&motions, device),
+            prior: PriorTensors::new(&motions, &goals, device),
         })
     }
 

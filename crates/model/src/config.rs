@@ -43,6 +43,11 @@ pub struct FusionNetConfig {
     /// constant velocity; None (constant velocity) in checkpoints written
     /// before this field.
     pub accelerated_base: Option<bool>,
+    /// Whether that accelerated base follows the arc to the goal point
+    /// rather than the motions' turn
+    /// ([`crate::prior::WaypointBase::AcceleratedOnGoalArc`]); None (no) in
+    /// checkpoints written before this field.
+    pub goal_arc_base: Option<bool>,
 }
 
 /// The motions a network of `motion_history` reads.

@@ -19,7 +19,9 @@ use burn::tensor::activation::relu;
 use fusenav_core::nav::{BEV, BEV_CLASSES, COMMANDS, POSE_DOF, WAYPOINTS};
 
 use crate::blocks::{ConvNorm, ConvNormConfig, Mlp, MlpConfig};
-use crate::prior::{pose_on_prior, prior_features, prior_width, waypoints_on_prior, PriorTensors};
+use crate::prior::{
+    pose_on_prior, prior_features, prior_width, waypoints_on_prior, PriorTensors, WaypointBase,
+};
 
 /// Goals are about 30 m away (docs/targets.md): this scales them to about 1.
 pub(crate) const GOAL_SCALE_M: f64 = 30.0;
@@ -44,8 +46,9 @@ pub struct DecisionHead {
     pose: Linear,
     bev_context: Linear,
     bev_decoder: BevDecoder,
-    /// Whether the waypoints build on the accelerated extrapolation.
-    accelerated_base: bool,
+    /// What the waypoints build on where there is a prior.
+    #[module(skip)]
+    base: WaypointBase,
 }
 
 #[derive(Module, Debug)]
@@ -74,14 +77,13 @@ impl HeadConfig {
     /// `dim`: width of the fused features; `context_dim`: of the temporal
     /// context, if any; `motions`: how many of the motions
     /// ([`crate::prior::MOTIONS`]) it reads, if it reads the motion prior;
-    /// `accelerated_base`: whether its waypoints build on the accelerated
-    /// extrapolation of the motions rather than on constant velocity.
+    /// `base`: what its waypoints build on where there is a prior.
     pub fn init(
         &self,
         dim: usize,
         context_dim: Option<usize>,
         motions: Option<usize>,
-        accelerated_base: bool,
+        base: WaypointBase,
         device: &Device,
     ) -> DecisionHead {
         let prior_dim = if motions.is_some() {
@@ -99,7 +101,7 @@ impl HeadConfig {
             pose: linear(POSE_DOF),
             bev_context: linear(dim),
             bev_decoder: BevDecoderConfig::new(dim, self.bev_channels).init(device),
-            accelerated_base,
+            base,
         }
     }
 }
@@ -136,7 +138,7 @@ impl DecisionHead {
             .forward(trunk.clone())
             .reshape([b, d, 1, 1]);
         HeadOutput {
-            waypoints: waypoints_on_prior(steps, prior, self.accelerated_base),
+            waypoints: waypoints_on_prior(steps, prior, self.base),
             command_logits: self.command.forward(trunk.clone()),
             relative_pose: pose_on_prior(self.pose.forward(trunk), prior),
             bev_logits: self.bev_decoder.forward(bev + context_map),

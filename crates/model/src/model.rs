@@ -13,7 +13,7 @@ use crate::head::DecisionHead;
 use crate::image_branch::{ImageBranch, ImageFeatures};
 use crate::output::{NavModel, NavOutput};
 use crate::point_branch::{PointBranch, PointFeatures};
-use crate::prior::PriorTensors;
+use crate::prior::{PriorTensors, WaypointBase};
 use crate::temporal::{TemporalModule, TemporalState};
 
 #[derive(Module, Debug)]
@@ -53,7 +53,7 @@ impl FusionNetConfig {
                 self.temporal_module.then_some(dim),
                 self.uses_motion_prior()
                     .then(|| motions_read(self.motion_history)),
-                self.accelerated_base.unwrap_or(false),
+                WaypointBase::from_flags(self.accelerated_base, self.goal_arc_base),
                 device,
             ),
         })

@@ -16,6 +16,7 @@ use crate::config::{FusionNetConfig, Variant};
 use crate::error::ModelError;
 use crate::model::FusionNet;
 use crate::output::{NavModel, NavOutput};
+use crate::prior::WaypointBase;
 use crate::transfuser::{TransFuser, TransFuserConfig};
 
 pub const NETWORK_FILE: &str = "network.json";
@@ -72,16 +73,17 @@ fn variant_named(name: &str) -> Result<Variant, ModelError> {
 impl Network {
     /// A freshly initialised network; `variant` and `motion_prior` apply to
     /// the fusion network only, `motion_history` (how many motions it
-    /// reads, [`crate::prior::MOTIONS`] at most) and `accelerated_base`
-    /// ([`FusionNetConfig::accelerated_base`]) to both.
+    /// reads, [`crate::prior::MOTIONS`] at most) and `base` (what the
+    /// waypoints build on) to both.
     pub fn new(
         kind: ModelKind,
         variant: &str,
         motion_prior: bool,
         motion_history: usize,
-        accelerated_base: bool,
+        base: WaypointBase,
         device: &Device,
     ) -> Result<Self, ModelError> {
+        let (accelerated_base, goal_arc_base) = base.flags();
         Ok(match kind {
             ModelKind::Fusion => {
                 let variant = variant_named(variant)?;
@@ -89,6 +91,7 @@ impl Network {
                     motion_prior,
                     motion_history: Some(motion_history),
                     accelerated_base: Some(accelerated_base),
+                    goal_arc_base: Some(goal_arc_base),
                     ..FusionNetConfig::variant(variant)
                 };
                 Network::Fusion {
@@ -100,7 +103,8 @@ impl Network {
             ModelKind::Transfuser => {
                 let config = TransFuserConfig::new()
                     .with_motion_history(Some(motion_history))
-                    .with_accelerated_base(Some(accelerated_base));
+                    .with_accelerated_base(Some(accelerated_base))
+                    .with_goal_arc_base(Some(goal_arc_base));
                 config.validate()?;
                 Network::Transfuser {
                     model: config.init(device),

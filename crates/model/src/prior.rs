@@ -5,7 +5,9 @@
 use burn::prelude::*;
 pub use fusenav_core::nav::MOTIONS;
 use fusenav_core::nav::{RelativePose, POSE_DOF, WAYPOINTS, WAYPOINT_STRIDE};
+use fusenav_core::route::{curvature_to, point_on_arc};
 use fusenav_core::se3::{pose_from_relative_vector, relative_pose_vector, repeated_positions, yaw};
+use fusenav_core::Pose;
 use fusenav_kitti::Scan;
 use fusenav_points::{register_scans, RegistrationConfig};
 
@@ -13,8 +15,11 @@ use fusenav_points::{register_scans, RegistrationConfig};
 /// waypoint step without a prior, of a correction to it with one.
 const WAYPOINT_STEP_M: f32 = 2.0;
 const WAYPOINT_CORRECTION_M: f32 = 0.5;
-/// The same for the relative pose (its own units: metres and radians).
-const POSE_CORRECTION: f32 = 0.1;
+/// The scale of the head's correction to the prior's translation (metres).
+/// The prior's rotation is kept as registered: the scan registration's turn
+/// is unbiased to a tenth of a milliradian a frame, while a learned rotation
+/// correction of a milliradian's bias drifts the odometry by metres in 100 m.
+const POSE_TRANSLATION_CORRECTION: f32 = 0.1;
 /// Scales of the prior as a head input: about a frame's travel and turn.
 const PRIOR_TRANSLATION_M: f32 = 2.0;
 const PRIOR_ROTATION_RAD: f32 = 0.05;
@@ -76,13 +81,17 @@ pub struct PriorTensors {
     /// speed fitted over the motions ([`accelerated_positions`]), those of
     /// constant velocity where fewer than two motions are present.
     pub accelerated: Tensor<3>,
+    /// `[B, 10, 2]` ego metres: the fitted change of speed along the arc to
+    /// the goal ([`accelerated_arc_positions`]); zeros where there is no prior.
+    pub on_goal_arc: Tensor<3>,
     /// `[B, 7 * (MOTIONS - 1)]` per change (the last frame's motion less the one before,
     /// that one less its predecessor): the scaled change and its presence.
     pub changes: Tensor<2>,
 }
 
 impl PriorTensors {
-    pub fn new(motions: &[Motions], device: &Device) -> Self {
+    /// The priors of samples with `motions` and goal points `goals` (ego metres).
+    pub fn new(motions: &[Motions], goals: &[[f32; 2]], device: &Device) -> Self {
         let b = motions.len();
         let priors: Vec<Option<RelativePose>> = motions.iter().map(|m| m[0]).collect();
         let changes: Vec<f32> = motions
@@ -136,9 +145,18 @@ impl PriorTensors {
                     .unwrap_or_else(|| constant.to_vec())
             })
             .collect();
+        let on_goal_arc: Vec<f32> = motions
+            .iter()
+            .zip(goals)
+            .flat_map(|(m, &goal)| {
+                accelerated_arc_positions(m, goal).unwrap_or_else(|| vec![[0.0; 2]; WAYPOINTS])
+            })
+            .flatten()
+            .collect();
         Self {
             motion: floats(motion, [b, POSE_DOF], device),
             accelerated: floats(accelerated, [b, WAYPOINTS, 2], device),
+            on_goal_arc: floats(on_goal_arc, [b, WAYPOINTS, 2], device),
             present: floats(present, [b, 1], device),
             waypoints: floats(waypoints, [b, WAYPOINTS, 2], device),
             changes: floats(changes, [b, prior_width(MOTIONS - 1)], device),
@@ -166,19 +184,55 @@ pub fn prior_features(prior: &PriorTensors, width: usize) -> Tensor<2> {
     Tensor::cat(features, 1)
 }
 
-/// The positions at the waypoints' frames of keeping the speed's change
-/// and the turn per metre of the newest present motions (newest first, up
-/// to the first gap): the speed is a least-squares line over them, which
-/// averages out the registration's noise of about a centimetre a frame.
-/// None with fewer than two.
-pub fn accelerated_positions(motions: &Motions) -> Option<Vec<[f32; 2]>> {
-    let poses: Vec<_> = motions
+/// What the waypoints build on where a scan registers: an extrapolation of
+/// the motions, which the head corrects.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WaypointBase {
+    /// The last motion kept.
+    ConstantVelocity,
+    /// The fitted change of speed and the newest turn rate kept
+    /// ([`accelerated_positions`]).
+    Accelerated,
+    /// The fitted change of speed along the arc to the goal point
+    /// ([`accelerated_arc_positions`]): the route gives the direction, so
+    /// a vehicle that drifts off it is drawn back, where a kept turn rate
+    /// turns it further.
+    AcceleratedOnGoalArc,
+}
+
+impl WaypointBase {
+    /// The base a config's flags name (None is false, as in checkpoints
+    /// written before them); the goal arc keeps the accelerated speed.
+    pub fn from_flags(accelerated: Option<bool>, goal_arc: Option<bool>) -> Self {
+        match (accelerated.unwrap_or(false), goal_arc.unwrap_or(false)) {
+            (_, true) => Self::AcceleratedOnGoalArc,
+            (true, false) => Self::Accelerated,
+            (false, false) => Self::ConstantVelocity,
+        }
+    }
+
+    /// The config flags of this base: `(accelerated_base, goal_arc_base)`.
+    pub fn flags(self) -> (bool, bool) {
+        (
+            self != Self::ConstantVelocity,
+            self == Self::AcceleratedOnGoalArc,
+        )
+    }
+}
+
+/// The newest present motions (newest first, up to the first gap) as poses.
+fn present_poses(motions: &Motions) -> Vec<Pose> {
+    motions
         .iter()
         .map_while(|m| m.as_ref().map(pose_from_relative_vector))
-        .collect();
-    if poses.len() < 2 {
-        return None;
-    }
+        .collect()
+}
+
+/// The speed now and its change (metres a frame, per frame) of a
+/// least-squares line over the motions' travel (newest first, at least
+/// two), which averages out the registration's noise of about a centimetre
+/// a frame.
+fn fitted_speed(poses: &[Pose]) -> (f64, f64) {
     let speeds: Vec<f64> = poses
         .iter()
         .map(|p| p.translation.vector.xy().norm())
@@ -193,14 +247,30 @@ pub fn accelerated_positions(motions: &Motions) -> Option<Vec<[f32; 2]>> {
             let d = age as f64 - mean_age;
             (c + d * (s - mean_speed), v + d * d)
         });
-    let change = -covariance / variance; // metres a frame, per frame
-    let speed = (mean_speed + change * mean_age).max(0.0);
+    let change = -covariance / variance;
+    ((mean_speed + change * mean_age).max(0.0), change)
+}
+
+/// The travel of each future frame at `speed` changing by `change` a frame
+/// (down to a stop).
+fn travel_per_frame(speed: f64, change: f64) -> impl Iterator<Item = f64> {
+    (1..=WAYPOINTS * WAYPOINT_STRIDE).map(move |frame| (speed + frame as f64 * change).max(0.0))
+}
+
+/// The positions at the waypoints' frames of keeping the speed's change
+/// ([`fitted_speed`]) and the turn per metre of the newest present motions.
+/// None with fewer than two.
+pub fn accelerated_positions(motions: &Motions) -> Option<Vec<[f32; 2]>> {
+    let poses = present_poses(motions);
+    if poses.len() < 2 {
+        return None;
+    }
+    let (speed, change) = fitted_speed(&poses);
     let turning = &poses[..poses.len().min(TURN_RATE_MOTIONS)];
     let turn_rate = turning.iter().map(yaw).sum::<f64>() / turning.len() as f64;
     let (mut x, mut y, mut heading) = (0.0f64, 0.0f64, 0.0f64);
     let mut positions = Vec::with_capacity(WAYPOINTS);
-    for frame in 1..=WAYPOINTS * WAYPOINT_STRIDE {
-        let travel = (speed + frame as f64 * change).max(0.0);
+    for (frame, travel) in (1..).zip(travel_per_frame(speed, change)) {
         // The turn per metre kept, but no more than half as fast again as
         // now: a yaw rate measured at walking pace does not become a spin.
         if speed > 0.0 {
@@ -215,14 +285,35 @@ pub fn accelerated_positions(motions: &Motions) -> Option<Vec<[f32; 2]>> {
     Some(positions)
 }
 
-/// Waypoints from per-step outputs `[B, 10, 2]`: with a prior, its
-/// extrapolation (the accelerated one where `accelerated`, else constant
-/// velocity) plus the cumulated corrections; without, the cumulated steps
-/// (per sample, by the prior's presence).
+/// The positions at the waypoints' frames of the fitted change of speed
+/// (the last motion's speed kept where there is one motion) along the arc
+/// to `goal` ([`fusenav_core::route`]). None without a motion.
+pub fn accelerated_arc_positions(motions: &Motions, goal: [f32; 2]) -> Option<Vec<[f32; 2]>> {
+    let poses = present_poses(motions);
+    let (speed, change) = match poses.as_slice() {
+        [] => return None,
+        [only] => (only.translation.vector.xy().norm(), 0.0),
+        _ => fitted_speed(&poses),
+    };
+    let kappa = curvature_to(goal);
+    let mut travelled = 0.0;
+    let mut positions = Vec::with_capacity(WAYPOINTS);
+    for (frame, travel) in (1..).zip(travel_per_frame(speed, change)) {
+        travelled += travel;
+        if frame % WAYPOINT_STRIDE == 0 {
+            positions.push(point_on_arc(kappa, travelled));
+        }
+    }
+    Some(positions)
+}
+
+/// Waypoints from per-step outputs `[B, 10, 2]`: with a prior, the `base`
+/// plus the cumulated corrections; without, the cumulated steps (per
+/// sample, by the prior's presence).
 pub fn waypoints_on_prior(
     steps: Tensor<3>,
     prior: Option<&PriorTensors>,
-    accelerated: bool,
+    base: WaypointBase,
 ) -> Tensor<3> {
     match prior {
         Some(prior) => {
@@ -230,10 +321,10 @@ pub fn waypoints_on_prior(
             let present = prior.present.clone().reshape([b, 1, 1]);
             let scale =
                 present.clone() * (WAYPOINT_CORRECTION_M - WAYPOINT_STEP_M) + WAYPOINT_STEP_M;
-            let base = if accelerated {
-                &prior.accelerated
-            } else {
-                &prior.waypoints
+            let base = match base {
+                WaypointBase::ConstantVelocity => &prior.waypoints,
+                WaypointBase::Accelerated => &prior.accelerated,
+                WaypointBase::AcceleratedOnGoalArc => &prior.on_goal_arc,
             };
             base.clone() + (steps * scale).cumsum(1)
         }
@@ -241,12 +332,21 @@ pub fn waypoints_on_prior(
     }
 }
 
-/// The relative pose from the head's output `[B, 6]`: the prior plus a
-/// small correction where there is one, the output itself where not.
+/// The relative pose from the head's output `[B, 6]`: where there is a
+/// prior, its rotation and its translation plus a small correction; the
+/// output itself where not.
 pub fn pose_on_prior(output: Tensor<2>, prior: Option<&PriorTensors>) -> Tensor<2> {
     match prior {
         Some(prior) => {
-            let scale = prior.present.clone() * (POSE_CORRECTION - 1.0) + 1.0;
+            let correction: [f32; POSE_DOF] = std::array::from_fn(|j| {
+                if j < 3 {
+                    POSE_TRANSLATION_CORRECTION
+                } else {
+                    0.0
+                }
+            });
+            let correction = Tensor::<1>::from_floats(correction, &output.device()).unsqueeze();
+            let scale = prior.present.clone() * (correction - 1.0) + 1.0;
             prior.motion.clone() + output * scale
         }
         None => output,

@@ -23,7 +23,7 @@ use crate::config::motions_read;
 use crate::head::{BevDecoder, BevDecoderConfig, HeadOutput, WaypointDecoder, GOAL_SCALE_M};
 use crate::input::{IMAGE_HEIGHT, IMAGE_WIDTH};
 use crate::output::{NavModel, NavOutput};
-use crate::prior::{pose_on_prior, prior_features, prior_width, waypoints_on_prior};
+use crate::prior::{pose_on_prior, prior_features, prior_width, waypoints_on_prior, WaypointBase};
 
 /// Tokens each stream is pooled to before a fusion Transformer.
 const IMAGE_ANCHORS: [usize; 2] = [4, 13];
@@ -53,6 +53,10 @@ pub struct TransFuserConfig {
     /// constant velocity; None (constant velocity) in checkpoints written
     /// before this field.
     pub accelerated_base: Option<bool>,
+    /// As [`FusionNetConfig::goal_arc_base`].
+    ///
+    /// [`FusionNetConfig::goal_arc_base`]: crate::FusionNetConfig::goal_arc_base
+    pub goal_arc_base: Option<bool>,
 }
 
 #[derive(Module, Debug)]
@@ -67,7 +71,8 @@ pub struct TransFuser {
     command: Linear,
     pose: Linear,
     bev_decoder: BevDecoder,
-    accelerated_base: bool,
+    #[module(skip)]
+    base: WaypointBase,
 }
 
 /// A Transformer over the pooled tokens of both streams at one scale; its
@@ -136,7 +141,7 @@ impl TransFuserConfig {
             command: LinearConfig::new(self.hidden, COMMANDS).init(device),
             pose: LinearConfig::new(self.hidden, POSE_DOF).init(device),
             bev_decoder: BevDecoderConfig::new(last, self.bev_channels).init(device),
-            accelerated_base: self.accelerated_base.unwrap_or(false),
+            base: WaypointBase::from_flags(self.accelerated_base, self.goal_arc_base),
         }
     }
 
@@ -205,7 +210,7 @@ impl TransFuser {
             .waypoints
             .forward(fused.clone(), batch.goal.clone() / GOAL_SCALE_M);
         let head = HeadOutput {
-            waypoints: waypoints_on_prior(steps, Some(&batch.prior), self.accelerated_base),
+            waypoints: waypoints_on_prior(steps, Some(&batch.prior), self.base),
             command_logits: self.command.forward(fused.clone()),
             relative_pose: pose_on_prior(self.pose.forward(fused), Some(&batch.prior)),
             bev_logits: self.bev_decoder.forward(bev),

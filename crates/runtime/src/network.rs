@@ -118,7 +118,7 @@ impl Policy for StreamingNetwork {
                     .map_err(|e| e.to_string())?;
                 let goal =
                     Tensor::from_data(TensorData::new(input.goal.to_vec(), [1, 2]), &self.device);
-                let prior = PriorTensors::new(&[input.motions], &self.device);
+                let prior = PriorTensors::new(&[input.motions], &[input.goal], &self.device);
                 let (output, state) =
                     model.step(&frames, goal, &prior, std::mem::take(&mut self.state));
                 self.state = state;

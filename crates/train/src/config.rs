@@ -43,6 +43,20 @@ pub struct ModelChoice {
     /// motions (`fusenav_model::FusionNetConfig::accelerated_base`).
     #[serde(default = "default_accelerated_base")]
     pub accelerated_base: bool,
+    /// Whether that base follows the arc to the goal point rather than the
+    /// motions' turn (`fusenav_model::FusionNetConfig::goal_arc_base`).
+    #[serde(default)]
+    pub goal_arc_base: bool,
+}
+
+impl ModelChoice {
+    /// What the network's waypoints build on.
+    pub fn waypoint_base(&self) -> fusenav_model::prior::WaypointBase {
+        fusenav_model::prior::WaypointBase::from_flags(
+            Some(self.accelerated_base),
+            Some(self.goal_arc_base),
+        )
+    }
 }
 
 fn default_variant() -> String {

@@ -125,7 +125,7 @@ pub fn train(
                 &model.variant,
                 model.motion_prior,
                 model.motion_history,
-                model.accelerated_base,
+                model.waypoint_base(),
                 &device,
             )?,
             new_optimizer(config),

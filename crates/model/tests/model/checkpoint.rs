@@ -2,6 +2,7 @@
 
 use burn::prelude::*;
 use fusenav_model::checkpoint::{load, save, RECORD_FILE};
+use fusenav_model::prior::WaypointBase;
 use fusenav_model::{FusionNetConfig, NavModel, TransFuserConfig};
 
 use crate::common;
@@ -122,19 +123,24 @@ fn a_config_without_the_motion_fields_reads_the_prior_alone() {
     ] {
         let mut json = json;
         let fields = json.as_object_mut().unwrap();
-        assert!(fields.contains_key("accelerated_base"), "{fields:?}");
-        fields.remove("motion_history");
-        fields.remove("accelerated_base");
+        assert!(fields.contains_key("goal_arc_base"), "{fields:?}");
+        for field in ["motion_history", "accelerated_base", "goal_arc_base"] {
+            fields.remove(field);
+        }
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("config.json");
         std::fs::write(&path, serde_json::to_vec(&json).unwrap()).unwrap();
         let (history, base) = if peer {
             let c = TransFuserConfig::load(&path).unwrap();
-            (c.motion_history, c.accelerated_base)
+            (c.motion_history, (c.accelerated_base, c.goal_arc_base))
         } else {
             let c = FusionNetConfig::load(&path).unwrap();
-            (c.motion_history, c.accelerated_base)
+            (c.motion_history, (c.accelerated_base, c.goal_arc_base))
         };
-        assert_eq!((history, base), (None, None));
+        assert_eq!((history, base), (None, (None, None)));
+        assert_eq!(
+            WaypointBase::from_flags(base.0, base.1),
+            WaypointBase::ConstantVelocity
+        );
     }
 }

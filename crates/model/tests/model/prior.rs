@@ -2,7 +2,9 @@
 //! before it, and which models read them.
 
 use burn::prelude::*;
-use fusenav_model::prior::{accelerated_positions, Motions, PriorTensors, MOTIONS};
+use fusenav_model::prior::{
+    accelerated_arc_positions, accelerated_positions, Motions, PriorTensors, MOTIONS,
+};
 use fusenav_model::{NavBatch, Variant};
 
 use crate::common;
@@ -14,7 +16,7 @@ fn the_prior_extrapolates_at_constant_velocity() {
     let slower = [0.99, 0.0, 0.0, 0.0, 0.0, 0.001];
     let mut first: Motions = [None; MOTIONS];
     first[..2].copy_from_slice(&[Some(straight), Some(slower)]);
-    let prior = PriorTensors::new(&[first, [None; MOTIONS]], &device);
+    let prior = PriorTensors::new(&[first, [None; MOTIONS]], &[[30.0, 0.0]; 2], &device);
     let waypoints = common::values(prior.waypoints);
     for k in 0..10 {
         // Waypoint k is frame t + 2(k + 1): 2(k + 1) metres ahead.
@@ -85,6 +87,41 @@ fn the_accelerated_extrapolation_fits_the_change_of_speed() {
     assert!(accelerated_positions(&gap).is_none());
 }
 
+/// The goal arc's base travels as the accelerated one does, but where the
+/// goal point says, whatever the motions' turn: a car yawing left towards
+/// a goal straight ahead is sent straight on.
+#[test]
+fn the_goal_arc_base_keeps_the_speed_and_follows_the_goal() {
+    let turning_left: Motions =
+        std::array::from_fn(|age| Some([1.0 - 0.01 * age as f32, 0.0, 0.0, 0.0, 0.0, 0.02]));
+    let ahead = accelerated_arc_positions(&turning_left, [30.0, 0.0]).unwrap();
+    let accelerated = accelerated_positions(&turning_left).unwrap();
+    let length = |p: &[[f32; 2]]| {
+        p.iter()
+            .scan([0.0f32; 2], |last, q| {
+                let d = ((q[0] - last[0]).powi(2) + (q[1] - last[1]).powi(2)).sqrt();
+                *last = *q;
+                Some(d)
+            })
+            .sum::<f32>()
+    };
+    assert!(ahead.iter().all(|p| p[1] == 0.0), "{ahead:?}");
+    assert!(accelerated[9][1] > 3.0, "the kept turn: {accelerated:?}");
+    assert!((length(&ahead) - length(&accelerated)).abs() < 0.05);
+    // A goal to the right bends the path right, on a circle through it.
+    let right = accelerated_arc_positions(&turning_left, [20.0, -20.0]).unwrap();
+    for p in &right {
+        let radius = (p[0].powi(2) + (p[1] + 20.0).powi(2)).sqrt();
+        assert!(p[1] < 0.0 && (radius - 20.0).abs() < 1e-3, "{right:?}");
+    }
+    // One motion: its speed kept; none: no base.
+    let mut one: Motions = [None; MOTIONS];
+    one[0] = Some([0.5, 0.0, 0.0, 0.0, 0.0, 0.0]);
+    let kept = accelerated_arc_positions(&one, [30.0, 0.0]).unwrap();
+    assert!((kept[9][0] - 10.0).abs() < 1e-4, "{kept:?}");
+    assert!(accelerated_arc_positions(&[None; MOTIONS], [30.0, 0.0]).is_none());
+}
+
 /// Two samples with the same prior, one accelerating into it and one
 /// braking: a network reading three motions tells them apart, one built
 /// before the motion history (the checkpoints without the field) does not.
@@ -148,4 +185,33 @@ fn models_with_lidar_read_the_prior_and_camera_only_does_not() {
             variant.name()
         );
     }
+}
+
+/// Where a scan registers, the relative pose keeps the registration's
+/// rotation and corrects its translation by a little; where none does, the
+/// head's output is the pose.
+#[test]
+fn the_relative_pose_keeps_the_registered_rotation() {
+    let device = Device::flex();
+    let config = common::small_config();
+    let registered = [1.2, 0.05, -0.01, 0.002, -0.001, -0.02];
+    let mut with_prior = common::sample(&config, 3);
+    with_prior.motions = [Some(registered); MOTIONS];
+    let mut without = with_prior.clone();
+    without.motions = [None; MOTIONS];
+    let batch = NavBatch::from_samples(&[with_prior, without], &device).unwrap();
+    let model = Variant::Full.apply(config).init(&device).unwrap();
+    let pose = common::values(model.forward(&batch).relative_pose);
+    for j in 3..6 {
+        assert_eq!(pose[j], registered[j], "rotation {j}: {pose:?}");
+    }
+    let moved: f32 = (0..3).map(|j| (pose[j] - registered[j]).abs()).sum();
+    assert!(
+        moved > 0.0 && moved < 0.3,
+        "translation correction {moved}: {pose:?}"
+    );
+    assert!(
+        pose[6..].iter().zip(&registered).any(|(a, b)| a != b),
+        "no prior: the head's own pose {pose:?}"
+    );
 }

@@ -32,7 +32,7 @@ fn streaming_equals_batched_windows_over_a_long_stream() {
     ];
     let model = config.init(&device).unwrap().valid();
     let goal = Tensor::from_data(TensorData::new(goals.concat(), [2, 2]), &device);
-    let prior = fusenav_model::prior::PriorTensors::new(&motions, &device);
+    let prior = fusenav_model::prior::PriorTensors::new(&motions, &goals, &device);
     let mut state = StreamState::default();
     for t in 0..frames {
         let current: Vec<&FrameInput> = rows.iter().map(|r| &r[t]).collect();

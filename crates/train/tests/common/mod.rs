@@ -37,6 +37,7 @@ pub fn tiny_config(root: &Path) -> TrainConfig {
             motion_prior: true,
             motion_history: fusenav_model::prior::MOTIONS,
             accelerated_base: true,
+            goal_arc_base: true,
         },
         dataset: DatasetConfig {
             root: root.to_path_buf(),
