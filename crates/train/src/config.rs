@@ -45,7 +45,7 @@ pub struct ModelChoice {
     pub accelerated_base: bool,
     /// Whether that base follows the arc to the goal point rather than the
     /// motions' turn (`fusenav_model::FusionNetConfig::goal_arc_base`).
-    #[serde(default)]
+    #[serde(default = "default_goal_arc_base")]
     pub goal_arc_base: bool,
 }
 
@@ -68,6 +68,10 @@ fn default_motion_prior() -> bool {
 }
 
 fn default_accelerated_base() -> bool {
+    true
+}
+
+fn default_goal_arc_base() -> bool {
     true
 }
 
