@@ -13,7 +13,7 @@ use crate::bev_cells::{ground_cells, scatter_to_cells};
 use crate::blocks::linear_rows;
 use crate::image_branch::ImageFeatures;
 use crate::point_branch::{PointFeatures, MASKED_LOGIT};
-use crate::reliability::{ReliabilityConfig, ReliabilityModule};
+use crate::reliability::{score, ReliabilityConfig, ReliabilityModule};
 use crate::sampling::sample_image_features;
 
 pub use crate::bev_cells::BEV_FEATURE_CELLS;
@@ -64,6 +64,8 @@ pub struct FusedFrame {
     pub global: Tensor<2>,
     /// `[F, 2]` (camera, LiDAR) scores; the presence flags when nothing is scored.
     pub reliability: Tensor<2>,
+    /// `[F, 2]` the logits of the scores, where they are learned.
+    pub reliability_logits: Option<Tensor<2>>,
     /// `[F, 2]` (camera, LiDAR) frame-level fusion weights.
     pub fusion_weights: Tensor<2>,
 }
@@ -108,23 +110,23 @@ impl CrossModalFusion {
         let (camera_present, lidar_present) =
             (frames.image_present.clone(), frames.lidar_present.clone());
         let presence = Tensor::stack::<2>(vec![camera_present.clone(), lidar_present.clone()], 1);
-        let reliability = match (&self.reliability, image, points) {
-            (Some(module), Some(image), Some(points)) => Tensor::stack(
+        let reliability_logits = match (&self.reliability, image, points) {
+            (Some(module), Some(image), Some(points)) => Some(Tensor::stack(
                 vec![
-                    module.camera.forward(
-                        frames.image_quality.clone(),
-                        image.global.clone(),
-                        camera_present.clone(),
-                    ),
-                    module.lidar.forward(
-                        frames.lidar_quality.clone(),
-                        points.global.clone(),
-                        lidar_present.clone(),
-                    ),
+                    module
+                        .camera
+                        .logit(frames.image_quality.clone(), image.global.clone()),
+                    module
+                        .lidar
+                        .logit(frames.lidar_quality.clone(), points.global.clone()),
                 ],
                 1,
-            ),
-            _ => presence.clone(),
+            )),
+            _ => None,
+        };
+        let reliability = match &reliability_logits {
+            Some(logits) => score(logits.clone(), presence.clone()),
+            None => presence.clone(),
         };
         // Attention over modalities: the scores' logs are the prior logits.
         let frame_logits = (reliability.clone() + SCORE_FLOOR).log(); // [F, 2]
@@ -221,6 +223,7 @@ impl CrossModalFusion {
             bev,
             global,
             reliability,
+            reliability_logits,
             fusion_weights,
         }
     }

@@ -116,7 +116,12 @@ impl FusionNet {
                 &batch.prior,
                 fused.bev,
             );
-            return NavOutput::new(head, fused.reliability, fused.fusion_weights);
+            return NavOutput::new(
+                head,
+                fused.reliability,
+                fused.reliability_logits,
+                fused.fusion_weights,
+            );
         };
         let window = t.min(temporal.steps);
         // History frames are encoded without gradients: the encoders learn
@@ -146,7 +151,12 @@ impl FusionNet {
             &batch.prior,
             current.bev,
         );
-        NavOutput::new(head, current.reliability, current.fusion_weights)
+        NavOutput::new(
+            head,
+            current.reliability,
+            current.reliability_logits,
+            current.fusion_weights,
+        )
     }
 
     /// The streaming form: one new frame per sample, the last frames'
@@ -176,7 +186,12 @@ impl FusionNet {
             .head
             .forward(fused.global, context, goal, prior, fused.bev);
         (
-            NavOutput::new(head, fused.reliability, fused.fusion_weights),
+            NavOutput::new(
+                head,
+                fused.reliability,
+                fused.reliability_logits,
+                fused.fusion_weights,
+            ),
             StreamState { temporal },
         )
     }

@@ -18,18 +18,28 @@ pub struct NavOutput {
     pub bev_logits: Tensor<4>,
     /// `[B, 2]` (camera, LiDAR) reliability scores of frame t.
     pub reliability: Tensor<2>,
+    /// `[B, 2]` the logits of the reliability scores, where they are learned.
+    pub reliability_logits: Option<Tensor<2>>,
     /// `[B, 2]` (camera, LiDAR) fusion weights of frame t.
     pub fusion_weights: Tensor<2>,
 }
 
 impl NavOutput {
-    pub fn new(head: HeadOutput, reliability: Tensor<2>, fusion_weights: Tensor<2>) -> Self {
+    /// The head's predictions beside the frame's reliability and fusion
+    /// weights.
+    pub fn new(
+        head: HeadOutput,
+        reliability: Tensor<2>,
+        reliability_logits: Option<Tensor<2>>,
+        fusion_weights: Tensor<2>,
+    ) -> Self {
         Self {
             waypoints: head.waypoints,
             command_logits: head.command_logits,
             relative_pose: head.relative_pose,
             bev_logits: head.bev_logits,
             reliability,
+            reliability_logits,
             fusion_weights,
         }
     }

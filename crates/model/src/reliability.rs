@@ -28,16 +28,21 @@ impl ModalityReliability {
         }
     }
 
+    /// The score's logit, before the presence mask.
+    ///
     /// # Shapes
-    /// `quality [F, Q]`, `learned [F, D]`, `present [F]` -> `[F]`
-    pub fn forward(&self, quality: Tensor<2>, learned: Tensor<2>, present: Tensor<1>) -> Tensor<1> {
+    /// `quality [F, Q]`, `learned [F, D]` -> `[F]`
+    pub fn logit(&self, quality: Tensor<2>, learned: Tensor<2>) -> Tensor<1> {
         let [f, _] = quality.dims();
-        let logit = self
-            .mlp
+        self.mlp
             .forward(Tensor::cat(vec![quality, learned], 1))
-            .reshape([f]);
-        sigmoid(logit) * present
+            .reshape([f])
     }
+}
+
+/// The score of `logit`, forced to 0 where the sensor is absent.
+pub fn score(logit: Tensor<2>, present: Tensor<2>) -> Tensor<2> {
+    sigmoid(logit) * present
 }
 
 /// One scorer per modality.

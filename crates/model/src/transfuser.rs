@@ -217,7 +217,7 @@ impl TransFuser {
         };
         let presence = Tensor::stack::<2>(vec![frames.image_present, frames.lidar_present], 1);
         let weights = presence.clone() / presence.clone().sum_dim(1).clamp_min(1.0);
-        NavOutput::new(head, presence, weights)
+        NavOutput::new(head, presence, None, weights)
     }
 }
 

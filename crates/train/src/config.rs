@@ -137,9 +137,9 @@ pub struct LossWeights {
     /// Cross-entropy on the BEV cells, with per-class weights (free, static, dynamic).
     pub bev: f32,
     pub bev_class_weights: [f32; 3],
-    /// L1 of the reliability scores towards each sensor's known health
-    /// (1, or lower under a training corruption): the navigation losses alone
-    /// leave the scores where a degraded sensor is still present.
+    /// The divergence of the reliability scores from each sensor's known
+    /// health (1, or lower under a training corruption): the navigation
+    /// losses alone leave the scores where a degraded sensor is still present.
     pub reliability: f32,
 }
 

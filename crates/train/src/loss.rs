@@ -1,7 +1,7 @@
 //! The losses of the recipe: L1 on waypoints, cross-entropy on the command,
 //! weighted L1 on the relative pose's translation and rotation, and
-//! class-weighted cross-entropy on the BEV cells, and L1 of the reliability
-//! scores towards each sensor's known health.
+//! class-weighted cross-entropy on the BEV cells, and the divergence of the
+//! reliability scores from each sensor's known health.
 
 use burn::nn::loss::CrossEntropyLossConfig;
 use burn::prelude::*;
@@ -50,9 +50,16 @@ pub fn losses(output: &NavOutput, targets: &TargetTensors, weights: &LossWeights
         .with_weights(Some(weights.bev_class_weights.to_vec()))
         .init(&device)
         .forward(bev_logits, targets.bev.clone());
-    let reliability = (output.reliability.clone() - targets.health.clone())
-        .abs()
-        .mean();
+    let reliability = match &output.reliability_logits {
+        Some(logits) => reliability_divergence(
+            logits.clone(),
+            targets.health.clone(),
+            output.reliability.clone().greater_elem(0.0).float(),
+        ),
+        None => (output.reliability.clone() - targets.health.clone())
+            .abs()
+            .mean(),
+    };
     let total = waypoints.clone() * weights.waypoints
         + command.clone() * weights.command
         + translation.clone() * weights.pose_translation
@@ -65,6 +72,23 @@ pub fn losses(output: &NavOutput, targets: &TargetTensors, weights: &LossWeights
     }
 }
 
+/// The Bernoulli KL divergence of the scores from the known health, on the
+/// logits: an L1 on the scores stops teaching once the sigmoid saturates (the
+/// scores stayed at 0.9998 under darkness), this gradient (score - health)
+/// does not. Averaged over the sensors present.
+///
+/// # Shapes
+/// `logits [B, 2]`, `health [B, 2]`, `present [B, 2]` -> `[1]`
+fn reliability_divergence(logits: Tensor<2>, health: Tensor<2>, present: Tensor<2>) -> Tensor<1> {
+    // Cross-entropy with logits, in the form that does not overflow.
+    let cross_entropy = logits.clone().clamp_min(0.0) - logits.clone() * health.clone()
+        + (-logits.abs()).exp().log1p();
+    let h = health.clamp(1e-6, 1.0 - 1e-6);
+    let entropy = -(h.clone() * h.clone().log() + (-h.clone() + 1.0) * (-h + 1.0).log());
+    let divergence = (cross_entropy - entropy) * present.clone();
+    divergence.sum() / present.sum().clamp_min(1.0)
+}
+
 /// The value of a one-element tensor; NaN if it cannot be read.
 pub fn scalar(t: Tensor<1>) -> f32 {
     t.into_data()
@@ -73,4 +97,42 @@ pub fn scalar(t: Tensor<1>) -> f32 {
         .ok()
         .and_then(|v| v.first().copied())
         .unwrap_or(f32::NAN)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn values(t: Tensor<2>) -> Vec<f32> {
+        t.into_data().convert::<f32>().try_to_vec::<f32>().unwrap()
+    }
+
+    #[test]
+    fn the_reliability_divergence_teaches_a_saturated_score() {
+        let device = Device::default();
+        let tensor =
+            |v: [f32; 4]| Tensor::<2>::from_data(TensorData::new(v.to_vec(), [2, 2]), &device);
+        // Sample 0: the camera's logit saturated at 9 (score 0.9999) where its
+        // health is 0.46; the LiDAR healthy. Sample 1: the camera missing.
+        let health = tensor([0.46, 1.0, 0.0, 1.0]);
+        let present = tensor([1.0, 1.0, 0.0, 1.0]);
+        let logits = tensor([9.0, 9.0, -3.0, 9.0]).autodiff().require_grad();
+        let loss = reliability_divergence(logits.clone(), health.clone(), present.clone());
+        let grad = values(logits.grad(&loss.backward()).unwrap());
+        let sigmoid_9 = 1.0 / (1.0 + (-9.0f32).exp());
+        // d/dx = (score - health) / sensors present, 0 where absent.
+        for (g, want) in grad.iter().zip([
+            (sigmoid_9 - 0.46) / 3.0,
+            (sigmoid_9 - 1.0) / 3.0,
+            0.0,
+            (sigmoid_9 - 1.0) / 3.0,
+        ]) {
+            assert!((g - want).abs() < 1e-5, "{grad:?}");
+        }
+        // A score equal to the health costs nothing, where it is not saturated too.
+        let logit_of = |h: f32| (h / (1.0 - h)).ln();
+        let exact = tensor([logit_of(0.46), logit_of(0.82), -3.0, logit_of(0.999)]);
+        let health = tensor([0.46, 0.82, 0.0, 0.999]);
+        assert!(scalar(reliability_divergence(exact, health, present)).abs() < 1e-5);
+    }
 }
