@@ -40,10 +40,10 @@ impl Default for RegistrationConfig {
     fn default() -> Self {
         Self {
             min_range_m: 2.5,
-            // Millimetres of accuracy at a fraction of the cost of finer
-            // voxels and a longer range (bench/README.md, Design
-            // measurements).
-            max_range_m: 40.0,
+            // The preprocessing crop's range: far walls hold the heading on
+            // real drives, at little cost (bench/README.md, Design
+            // measurements). Finer voxels cost twice the time.
+            max_range_m: 80.0,
             target_voxel_m: 1.0,
             source_voxel_m: 1.5,
             max_correspondence_m: 2.0,
