@@ -23,6 +23,11 @@ pub const POSE_DOF: usize = 6;
 pub const MOTIONS: usize = 8;
 /// BEV cell classes: free, static obstacle, dynamic obstacle.
 pub const BEV_CLASSES: usize = 3;
+/// The goal point, as a global planner gives it, lies this far ahead along
+/// the route. An arc through a point `d` ahead cuts a curve of radius `R` by
+/// about `d^2 / 2R`: with 30 m, the goal-arc baseline cut a gentle curve by
+/// 1.6 m in closed loop, into parked cars (docs/driving.md).
+pub const GOAL_DISTANCE_M: f32 = 20.0;
 /// Height of the KITTI Velodyne above the road, metres.
 pub const SENSOR_HEIGHT_M: f32 = 1.73;
 

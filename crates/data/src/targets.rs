@@ -1,7 +1,7 @@
 //! The targets of docs/targets.md, from the ego (Velodyne-frame) poses of a
 //! sequence: where the human driver actually went.
 
-use fusenav_core::nav::{RelativePose, Waypoints};
+use fusenav_core::nav::{RelativePose, Waypoints, GOAL_DISTANCE_M};
 pub use fusenav_core::nav::{HORIZON, WAYPOINTS, WAYPOINT_STRIDE};
 pub use fusenav_core::se3::{pose_from_relative_vector, relative_pose_vector};
 use fusenav_core::se3::{relative, yaw};
@@ -14,8 +14,6 @@ pub const COMMAND_HORIZON: usize = 20;
 pub const STOP_DISTANCE_M: f64 = 1.0;
 /// A heading change beyond this over the horizon is a turn.
 pub const TURN_THRESHOLD_DEG: f64 = 12.0;
-/// The goal point is where the route is this far ahead along the path.
-pub const GOAL_DISTANCE_M: f64 = 30.0;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -118,7 +116,7 @@ pub fn goal_at(ego_poses: &[Pose], t: usize) -> [f32; 2] {
     let mut goal_frame = ego_poses.len().saturating_sub(1);
     for i in t + 1..ego_poses.len() {
         distance += (ego_poses[i].translation.vector - ego_poses[i - 1].translation.vector).norm();
-        if distance > GOAL_DISTANCE_M {
+        if distance > f64::from(GOAL_DISTANCE_M) {
             goal_frame = i;
             break;
         }
@@ -154,8 +152,9 @@ mod tests {
         for (k, w) in t.waypoints.iter().enumerate() {
             assert!((w[0] - 2.0 * (k + 1) as f32).abs() < 1e-5 && w[1].abs() < 1e-5);
         }
-        // 31 frames of 1 m each are the first beyond 30 m.
-        assert!((t.goal[0] - 31.0).abs() < 1e-4, "{:?}", t.goal);
+        // The first frame beyond the goal distance, at 1 m a frame.
+        let beyond = GOAL_DISTANCE_M.floor() + 1.0;
+        assert!((t.goal[0] - beyond).abs() < 1e-4, "{:?}", t.goal);
         assert!((t.relative_pose[0] - 1.0).abs() < 1e-6);
         let back = pose_from_relative_vector(&t.relative_pose);
         assert!((back.translation.x - 1.0).abs() < 1e-6);

@@ -21,7 +21,7 @@ pub mod video;
 
 use std::collections::HashSet;
 
-use fusenav_core::nav::Waypoints;
+use fusenav_core::nav::{Waypoints, GOAL_DISTANCE_M};
 use fusenav_core::Pose;
 use fusenav_kitti::sidecar::LightState;
 use fusenav_synth::expert::{EGO_FRONT_M, FRAME_DT_S};
@@ -37,8 +37,6 @@ use infractions::{penalty, Event, Infraction};
 use policy::{DrivingPolicy, Expert, Plan, StepContext};
 use vehicle::{Bicycle, Controls};
 
-/// The goal the policy is given lies this far ahead along the route.
-pub const GOAL_AHEAD_M: f32 = 30.0;
 /// Further than this off the route's centre line, the route ends.
 pub const DEVIATION_LIMIT_M: f32 = 6.0;
 /// A route is complete within this of its end (where the expert stopped
@@ -260,7 +258,7 @@ pub fn drive(
             .query(car.x, car.y)
             .is_none_or(|q| q.zone != Zone::Asphalt);
         // The plan and the controls.
-        let goal_point = road.sample(s + GOAL_AHEAD_M).0;
+        let goal_point = road.sample(s + GOAL_DISTANCE_M).0;
         let local = pose.inverse_transform_point(&nalgebra::Point3::new(
             f64::from(goal_point.x),
             f64::from(goal_point.y),

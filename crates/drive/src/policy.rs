@@ -26,7 +26,7 @@ pub struct StepContext<'a> {
     pub pose: Pose,
     pub speed_m_s: f32,
     pub yaw_rate_rad_s: f32,
-    /// The route 30 m ahead, ego frame: what a global planner gives.
+    /// The route [`fusenav_core::nav::GOAL_DISTANCE_M`] ahead, ego frame: what a global planner gives.
     pub goal: [f32; 2],
     pub world: &'a SequenceRenderer<'a>,
     pub scene: &'a FrameScene<'a>,
@@ -85,7 +85,7 @@ impl DrivingPolicy for ConstantVelocity {
 }
 
 /// Goal arc: the ego's current speed along the circular arc from its
-/// heading through the goal point (the route 30 m ahead), as `eval --model
+/// heading through the goal point (the route [`fusenav_core::nav::GOAL_DISTANCE_M`] ahead), as `eval --model
 /// arc` predicts: it follows the route's geometry, blind to everything on it.
 pub struct GoalArc;
 

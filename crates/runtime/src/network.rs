@@ -28,8 +28,8 @@ use fusenav_points::{PreprocessConfig, ScanOdometry};
 
 use crate::policy::{Policy, Preprocess};
 
-/// The goal the planner gives when the sequence has no poses: 30 m straight ahead.
-pub const DEFAULT_GOAL: [f32; 2] = [30.0, 0.0];
+/// The goal the planner gives when the sequence has no poses: straight ahead.
+pub const DEFAULT_GOAL: [f32; 2] = [fusenav_core::nav::GOAL_DISTANCE_M, 0.0];
 
 /// What the network's side reads of a frame.
 pub struct StreamInput {
