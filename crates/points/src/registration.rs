@@ -40,10 +40,9 @@ impl Default for RegistrationConfig {
     fn default() -> Self {
         Self {
             min_range_m: 2.5,
-            // The preprocessing crop's range: far walls hold the heading on
-            // real drives, at little cost (bench/README.md, Design
-            // measurements). Finer voxels cost twice the time.
-            max_range_m: 80.0,
+            // 80 m holds the heading better on 64-beam scans but worse on
+            // sparse ones (bench/README.md, Design measurements).
+            max_range_m: 40.0,
             target_voxel_m: 1.0,
             source_voxel_m: 1.5,
             max_correspondence_m: 2.0,
