@@ -99,5 +99,6 @@ def main():
         }
     print(json.dumps(result))
 
+
 if __name__ == "__main__":
     main()
