@@ -145,8 +145,8 @@ pub fn augment(sample: &mut SampleData, config: &AugmentConfig, rng: &mut impl R
 }
 
 /// Corrupts the whole window with the probability of the config, a
-/// corruption and severity drawn among those trained on; returns the known
-/// health of (camera, LiDAR), the reliability scores' target.
+/// corruption and severity drawn among those trained on; returns the
+/// health of (camera, LiDAR) at frame t, the reliability scores' target.
 pub fn corrupt(sample: &mut SampleData, config: &AugmentConfig, rng: &mut impl Rng) -> [f32; 2] {
     let trained: Vec<Corruption> = Corruption::ALL
         .iter()
@@ -158,13 +158,14 @@ pub fn corrupt(sample: &mut SampleData, config: &AugmentConfig, rng: &mut impl R
     }
     let corruption = trained[rng.random_range(0..trained.len())];
     let severity = rng.random_range(SEVERITIES);
+    let mut health = [1.0, 1.0];
     for frame in &mut sample.history {
-        corruption.apply(frame, severity, rng);
+        health = corruption.apply(frame, severity, rng);
     }
     if corruption.target() == Target::Lidar {
         sample.registered_motion = None;
     }
-    corruption.health(severity)
+    health
 }
 
 fn scan_mut(scan: &mut Observation<fusenav_kitti::Scan>) -> Option<&mut fusenav_kitti::Scan> {

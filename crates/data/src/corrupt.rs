@@ -120,50 +120,60 @@ impl Corruption {
         self.delays(5) == (0, 0)
     }
 
-    /// The health of (camera, LiDAR) under this corruption at `severity`:
-    /// 1 for an untouched sensor, falling with the severity to 0.1 at 5, 0
-    /// for a missing one. A misaligned calibration leaves both sensors'
-    /// own data intact and both at 1.
-    pub fn health(self, severity: u8) -> [f32; 2] {
-        let degraded = 1.0 - 0.18 * f32::from(severity.clamp(1, 5));
-        let hit = match self {
-            Corruption::CameraMissing | Corruption::LidarMissing => 0.0,
-            _ => degraded,
-        };
-        match self.target() {
-            Target::Camera => [hit, 1.0],
-            Target::Lidar => [1.0, hit],
-            Target::Both => [1.0, 1.0],
+    /// The health of a camera under this corruption at `severity`: 1
+    /// untouched, falling with the severity to 0.1 at 5, 0 when missing.
+    fn camera_health(self, severity: u8) -> f32 {
+        match self {
+            Corruption::CameraMissing => 0.0,
+            _ => 1.0 - 0.18 * f32::from(severity.clamp(1, 5)),
         }
     }
 
-    /// Corrupts one frame in place. The temporal corruptions act when frames
-    /// are read (see [`Corruption::delays`]) and do nothing here.
-    pub fn apply(self, frame: &mut FrameData, severity: u8, rng: &mut impl Rng) {
+    /// Corrupts one frame in place and returns the health of its (camera,
+    /// LiDAR), the reliability scores' target: 1 for an untouched sensor, 0
+    /// for a missing one. The camera's follows the severity; the LiDAR's is
+    /// measured on the scan ([`scan_health`]), because the severities of
+    /// different LiDAR corruptions do not match (rain at 5 keeps more of a
+    /// scan than fog at 1). A misaligned calibration leaves both sensors'
+    /// own data intact. The temporal corruptions act when frames are read
+    /// (see [`Corruption::delays`]) and do nothing here.
+    pub fn apply(self, frame: &mut FrameData, severity: u8, rng: &mut impl Rng) -> [f32; 2] {
         use Corruption::*;
         match self {
-            CameraMissing => frame.image = Observation::Missing,
-            LidarMissing => frame.scan = Observation::Missing,
+            CameraMissing => {
+                frame.image = Observation::Missing;
+                [0.0, 1.0]
+            }
+            LidarMissing => {
+                frame.scan = Observation::Missing;
+                [1.0, 0.0]
+            }
             SpatialMisalignment => {
                 if let Some(p) = &mut frame.projection {
                     misalign(p, severity, rng);
                 }
+                [1.0, 1.0]
             }
-            TemporalCamera | TemporalLidar => {}
+            TemporalCamera | TemporalLidar => [1.0, 1.0],
             Brightness | Darkness | CameraFog | CameraRain | CameraSnow | MotionBlur
             | GaussianNoise => {
                 if let Observation::Present(image) = &mut frame.image {
                     self.apply_to_image(image, severity, rng);
                 }
+                [self.camera_health(severity), 1.0]
             }
-            _ => {
-                if let Observation::Present(scan) = &mut frame.scan {
-                    self.apply_to_scan(scan, severity, rng);
+            _ => match &mut frame.scan {
+                Observation::Present(scan) => {
+                    let clean = scan.points.len();
+                    let false_returns = self.apply_to_scan(scan, severity, rng);
+                    let health = scan_health(clean, scan.points.len(), false_returns);
                     if scan.is_empty() {
                         frame.scan = Observation::Empty;
                     }
+                    [1.0, health]
                 }
-            }
+                _ => [1.0, 1.0],
+            },
         }
     }
 
@@ -194,7 +204,9 @@ impl Corruption {
         }
     }
 
-    fn apply_to_scan(self, scan: &mut Scan, severity: u8, rng: &mut impl Rng) {
+    /// Corrupts the scan; returns how many of its returns are now false:
+    /// added (back-scatter, crosstalk) or moved off their surface.
+    fn apply_to_scan(self, scan: &mut Scan, severity: u8, rng: &mut impl Rng) -> usize {
         use Corruption::*;
         match self {
             LidarFog => {
@@ -202,24 +214,25 @@ impl Corruption {
                 // attenuation, and back-scatter gives false returns near the car.
                 let beta = at([0.005, 0.01, 0.02, 0.03, 0.05], severity);
                 drop_with(scan, rng, |p| 1.0 - (-2.0 * beta * p.range_m()).exp());
-                add_near_returns(
+                let back_scatter = add_near_returns(
                     scan,
                     rng,
                     at([0.005, 0.01, 0.02, 0.03, 0.04], severity),
                     2.0..10.0,
                 );
                 scale_intensity(scan, 1.0 - 0.1 * f32::from(severity));
+                back_scatter
             }
             LidarRain => {
                 let rate = at([0.002, 0.004, 0.006, 0.008, 0.01], severity);
                 drop_with(scan, rng, |p| (rate * p.range_m()).min(0.9));
-                jitter(scan, rng, 0.01 * f32::from(severity));
-                add_near_returns(
-                    scan,
-                    rng,
-                    at([0.001, 0.002, 0.004, 0.006, 0.008], severity),
-                    1.0..6.0,
-                );
+                jitter(scan, rng, 0.01 * f32::from(severity))
+                    + add_near_returns(
+                        scan,
+                        rng,
+                        at([0.001, 0.002, 0.004, 0.006, 0.008], severity),
+                        1.0..6.0,
+                    )
             }
             LidarSnow => {
                 let rate = at([0.003, 0.006, 0.009, 0.012, 0.015], severity);
@@ -229,23 +242,21 @@ impl Corruption {
                     rng,
                     at([0.01, 0.02, 0.03, 0.045, 0.06], severity),
                     1.0..15.0,
-                );
+                )
             }
             BeamReduction => {
                 let keep_every = [2, 3, 4, 8, 16][usize::from(severity.clamp(1, 5)) - 1];
                 scan.points.retain(|p| beam_of(p) % keep_every == 0);
+                0
             }
             PointReduction => {
                 let keep = f64::from(at([0.9, 0.7, 0.5, 0.3, 0.1], severity));
                 scan.points.retain(|_| rng.random_bool(keep));
+                0
             }
             Crosstalk => {
                 let share = at([0.006, 0.012, 0.018, 0.024, 0.03], severity);
-                let n = (scan.points.len() as f32 * share) as usize;
-                for _ in 0..n {
-                    let p = random_point(rng, 30.0..80.0);
-                    scan.points.push(p);
-                }
+                add_near_returns(scan, rng, share, 30.0..80.0)
             }
             Cutout => {
                 let holes = [2, 3, 5, 7, 10][usize::from(severity.clamp(1, 5)) - 1];
@@ -257,16 +268,36 @@ impl Corruption {
                     scan.points
                         .retain(|p| (p.x - centre.x).hypot(p.y - centre.y) > 2.0);
                 }
+                0
             }
             FovLoss => {
                 let half_deg = at([60.0, 50.0, 40.0, 30.0, 20.0], severity);
                 scan.points
                     .retain(|p| p.y.atan2(p.x).to_degrees().abs() <= half_deg);
+                0
             }
             GaussianJitter => jitter(scan, rng, at([0.02, 0.04, 0.06, 0.08, 0.10], severity)),
-            _ => {}
+            _ => 0,
         }
     }
+}
+
+/// A point moved further than this from its surface counts as a false
+/// return: about the size of the point branch's finest neighbourhoods.
+const SURFACE_TOLERANCE_M: f32 = 0.1;
+
+/// The LiDAR's health after a corruption: the share of the clean scan's
+/// returns still true, times the share of the corrupted scan's returns that
+/// are true (a recall times a precision). 1 for an untouched scan.
+fn scan_health(clean: usize, corrupted: usize, false_returns: usize) -> f32 {
+    let true_returns = corrupted.saturating_sub(false_returns) as f32;
+    if clean == 0 {
+        return 1.0;
+    }
+    if corrupted == 0 {
+        return 0.0;
+    }
+    (true_returns / clean as f32) * (true_returns / corrupted as f32)
 }
 
 fn map_pixels(image: &mut RgbImage, mut f: impl FnMut(f32) -> f32) {
@@ -357,12 +388,19 @@ fn drop_with(scan: &mut Scan, rng: &mut impl Rng, probability: impl Fn(&VeloPoin
         .retain(|p| !rng.random_bool(f64::from(probability(p).clamp(0.0, 1.0))));
 }
 
-fn jitter(scan: &mut Scan, rng: &mut impl Rng, sigma: f32) {
+/// Moves every point by a normal error of `sigma` per axis; returns how
+/// many moved further than [`SURFACE_TOLERANCE_M`].
+fn jitter(scan: &mut Scan, rng: &mut impl Rng, sigma: f32) -> usize {
+    let mut moved_off = 0;
     for p in &mut scan.points {
-        p.x += sigma * gaussian(rng);
-        p.y += sigma * gaussian(rng);
-        p.z += sigma * gaussian(rng);
+        let d = [0; 3].map(|_| sigma * gaussian(rng));
+        p.x += d[0];
+        p.y += d[1];
+        p.z += d[2];
+        let off = d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > SURFACE_TOLERANCE_M.powi(2);
+        moved_off += usize::from(off);
     }
+    moved_off
 }
 
 fn scale_intensity(scan: &mut Scan, factor: f32) {
@@ -384,17 +422,20 @@ fn random_point(rng: &mut impl Rng, range_m: std::ops::Range<f32>) -> VeloPoint 
     }
 }
 
+/// Adds false returns, `share` of the scan's count, at random directions
+/// and ranges; returns how many.
 fn add_near_returns(
     scan: &mut Scan,
     rng: &mut impl Rng,
     share: f32,
     range_m: std::ops::Range<f32>,
-) {
+) -> usize {
     let n = (scan.points.len() as f32 * share) as usize;
     for _ in 0..n {
         let p = random_point(rng, range_m.clone());
         scan.points.push(p);
     }
+    n
 }
 
 /// The HDL-64E beam a point most likely came from: its elevation binned

@@ -235,15 +235,19 @@ fn training_corruptions_cover_the_window_and_report_the_health() {
         };
         // A weather lasts the whole window: both frames changed alike.
         assert_eq!(changed(0), changed(1), "seed {seed}");
-        // A sensor changed is a sensor reported degraded (a cutout may miss
-        // every point of this small scan, leaving it as it was).
-        let (image, scan) = changed(1);
+        // A camera changed is a camera reported degraded; a scan that lost
+        // or gained returns is a LiDAR reported degraded (a cutout may miss
+        // every point of this small scan, a small jitter may keep every point
+        // on its surface).
+        let (image, _) = changed(1);
         assert!(
             !image || health[0] < 1.0,
             "seed {seed}: camera health {health:?}"
         );
+        let count = |f: &fusenav_data::FrameData| f.scan.present().map(|s| s.points.len());
+        let recounted = count(&s.history[1]) != count(&clean.history[1]);
         assert!(
-            !scan || health[1] < 1.0,
+            !recounted || health[1] < 1.0,
             "seed {seed}: LiDAR health {health:?}"
         );
         assert!(

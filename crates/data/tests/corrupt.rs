@@ -133,3 +133,44 @@ fn severity_orders_the_damage() {
     );
     assert_eq!(Corruption::TemporalCamera.delays(3), (3, 0));
 }
+
+#[test]
+fn the_lidar_health_is_what_the_corruption_left_of_the_scan() {
+    let base = real_frame();
+    let health = |c: Corruption, s: u8| {
+        let mut frame = base.clone();
+        c.apply(
+            &mut frame,
+            s,
+            &mut rand_chacha::ChaCha8Rng::seed_from_u64(3),
+        )
+    };
+    for c in [
+        Corruption::LidarFog,
+        Corruption::LidarRain,
+        Corruption::LidarSnow,
+        Corruption::PointReduction,
+        Corruption::BeamReduction,
+        Corruption::GaussianJitter,
+    ] {
+        let lidar: Vec<f32> = SEVERITIES.map(|s| health(c, s)[1]).collect();
+        assert!(
+            lidar[0] < 1.0 && lidar[4] > 0.0 && lidar.windows(2).all(|w| w[1] < w[0]),
+            "{c}: {lidar:?}"
+        );
+        assert_eq!(health(c, 3)[0], 1.0, "{c} leaves the camera alone");
+    }
+    // Dropping half the points at random leaves half the scan, all true.
+    let halved = health(Corruption::PointReduction, 3)[1];
+    assert!((halved - 0.5).abs() < 0.01, "{halved}");
+    // The severities of two corruptions do not match: snow at its worst
+    // leaves more of a scan than fog at 3.
+    assert!(health(Corruption::LidarSnow, 5)[1] > health(Corruption::LidarFog, 3)[1]);
+    assert_eq!(health(Corruption::LidarMissing, 1), [1.0, 0.0]);
+    assert_eq!(health(Corruption::CameraMissing, 1), [0.0, 1.0]);
+    let dark: Vec<f32> = SEVERITIES
+        .map(|s| health(Corruption::Darkness, s)[0])
+        .collect();
+    assert!((dark[2] - 0.46).abs() < 1e-6, "{dark:?}");
+    assert_eq!(health(Corruption::SpatialMisalignment, 5), [1.0, 1.0]);
+}
