@@ -199,9 +199,11 @@ pub fn report(summaries: &[Summary], routes: &[RouteResult]) -> String {
     let mut md = String::from(
         "# Closed-loop driving (`fusenav drive`)\n\n\
          Driving score = route completion x the product of the infractions' penalties \
-         (pedestrian 0.50, vehicle 0.60, static 0.65, red light 0.70), averaged over routes.\n\n\
-         | policy | routes | driving score | completion (%) | penalty | km | collisions / km | red lights / km | steps/s |\n\
-         |---|---|---|---|---|---|---|---|---|\n",
+         (pedestrian 0.50, vehicle 0.60, static 0.65, red light 0.70), averaged over routes. \
+         A network standing 20 s with the way ahead clear in its scan is made to creep (as \
+         TransFuser's agent is): `creeping` is the time it did.\n\n\
+         | policy | routes | driving score | completion (%) | penalty | km | collisions / km | red lights / km | creeping (s) | steps/s |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n",
     );
     for s in summaries {
         let per_km = |names: &[&str]| -> f64 {
@@ -213,7 +215,7 @@ pub fn report(summaries: &[Summary], routes: &[RouteResult]) -> String {
         };
         let _ = writeln!(
             md,
-            "| {} | {} | {:.1} | {:.1} | {:.3} | {:.2} | {:.2} | {:.2} | {:.1} |",
+            "| {} | {} | {:.1} | {:.1} | {:.3} | {:.2} | {:.2} | {:.2} | {:.1} | {:.1} |",
             s.policy,
             s.routes,
             s.driving_score,
@@ -226,16 +228,17 @@ pub fn report(summaries: &[Summary], routes: &[RouteResult]) -> String {
                 "collision_static"
             ]),
             per_km(&["red_light"]),
+            s.creep_s,
             s.steps_per_s
         );
     }
     md.push_str(
-        "\n## Routes\n\n| policy | route | length (m) | completion (%) | penalty | driving score | end | infractions |\n|---|---|---|---|---|---|---|---|\n",
+        "\n## Routes\n\n| policy | route | length (m) | completion (%) | penalty | driving score | end | infractions | creeping (s) |\n|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in routes {
         let _ = writeln!(
             md,
-            "| {} | {} | {:.0} | {:.1} | {:.2} | {:.1} | {:?} | {} |",
+            "| {} | {} | {:.0} | {:.1} | {:.2} | {:.1} | {:?} | {} | {:.1} |",
             r.policy,
             r.route,
             r.length_m,
@@ -243,7 +246,8 @@ pub fn report(summaries: &[Summary], routes: &[RouteResult]) -> String {
             r.penalty,
             r.driving_score,
             r.end,
-            events_text(r).trim()
+            events_text(r).trim(),
+            r.creep_s
         );
     }
     md

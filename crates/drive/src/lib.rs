@@ -14,6 +14,7 @@
 //! [`collision_is_ours`]).
 
 pub mod controller;
+pub mod creep;
 pub mod infractions;
 pub mod policy;
 pub mod vehicle;
@@ -71,6 +72,8 @@ pub struct StepRecord {
     pub waypoints: Waypoints,
     pub plan: PlanReading,
     pub fusion_weights: Option<[f32; 2]>,
+    /// The plan was a creep ([`creep`]), not the policy's own.
+    pub creeping: bool,
     pub off_road: bool,
 }
 
@@ -99,6 +102,8 @@ pub struct RouteResult {
     pub events: Vec<Event>,
     /// Metres driven with the ego's centre off the carriageway.
     pub off_road_m: f32,
+    /// Seconds the policy was made to creep ([`creep`]).
+    pub creep_s: f32,
     pub steps: usize,
     /// Wall-clock seconds the route took to drive.
     pub seconds: f64,
@@ -299,6 +304,7 @@ pub fn drive(
             waypoints: plan.waypoints,
             plan: reading,
             fusion_weights: plan.fusion_weights,
+            creeping: plan.creeping,
             off_road,
         });
         poses.push(pose);
@@ -359,6 +365,7 @@ pub fn drive(
         end,
         events,
         off_road_m,
+        creep_s: records.iter().filter(|r| r.creeping).count() as f32 * FRAME_DT_S,
         steps: step,
         seconds: started.elapsed().as_secs_f64(),
         records,
@@ -377,6 +384,8 @@ pub struct Summary {
     pub km: f64,
     /// Events per km driven, by infraction.
     pub per_km: Vec<(String, f64)>,
+    /// Seconds of creeping over all routes.
+    pub creep_s: f64,
     pub steps_per_s: f64,
 }
 
@@ -407,6 +416,7 @@ pub fn summarise(results: &[RouteResult]) -> Summary {
         penalty: mean(&|r| r.penalty),
         km,
         per_km,
+        creep_s: results.iter().map(|r| f64::from(r.creep_s)).sum(),
         steps_per_s: steps as f64 / seconds.max(1e-9),
     }
 }

@@ -16,6 +16,7 @@ use fusenav_synth::scene::FrameScene;
 use fusenav_synth::SequenceRenderer;
 
 use crate::controller::WAYPOINT_DT_S;
+use crate::creep::{clear_ahead, Creep, CREEP_SPEED_M_S};
 use crate::DriveError;
 
 /// What a policy is told at a step besides the sensors.
@@ -37,6 +38,8 @@ pub struct StepContext<'a> {
 pub struct Plan {
     pub waypoints: Waypoints,
     pub fusion_weights: Option<[f32; 2]>,
+    /// The plan is a creep ([`crate::creep`]), not the policy's own.
+    pub creeping: bool,
 }
 
 pub trait DrivingPolicy {
@@ -64,6 +67,7 @@ impl DrivingPolicy for Expert {
         Ok(Plan {
             waypoints,
             fusion_weights: None,
+            creeping: false,
         })
     }
 }
@@ -80,6 +84,7 @@ impl DrivingPolicy for ConstantVelocity {
         Ok(Plan {
             waypoints: arc(context.speed_m_s, context.yaw_rate_rad_s),
             fusion_weights: None,
+            creeping: false,
         })
     }
 }
@@ -95,13 +100,20 @@ impl DrivingPolicy for GoalArc {
     }
 
     fn plan(&mut self, context: &StepContext) -> Result<Plan, DriveError> {
-        let spacing = f64::from(context.speed_m_s * WAYPOINT_DT_S);
-        let points = fusenav_core::route::arc_positions(context.goal, spacing, WAYPOINTS);
         Ok(Plan {
-            waypoints: std::array::from_fn(|k| points[k]),
+            waypoints: goal_arc(context.goal, context.speed_m_s),
             fusion_weights: None,
+            creeping: false,
         })
     }
+}
+
+/// The waypoints at `speed` along the arc from the ego's heading through
+/// `goal`.
+fn goal_arc(goal: [f32; 2], speed_m_s: f32) -> Waypoints {
+    let spacing = f64::from(speed_m_s * WAYPOINT_DT_S);
+    let points = fusenav_core::route::arc_positions(goal, spacing, WAYPOINTS);
+    std::array::from_fn(|k| points[k])
 }
 
 /// The points of a constant-speed, constant-turn-rate drive.
@@ -142,11 +154,13 @@ pub fn sensor_frame(
     }
 }
 
-/// A trained network on the rendered sensors.
+/// A trained network on the rendered sensors, made to creep where it
+/// stands still for long with the way clear ([`crate::creep`]).
 pub struct NetworkDriver {
     name: String,
     input: NetworkInput,
     network: StreamingNetwork,
+    creep: Creep,
 }
 
 impl NetworkDriver {
@@ -155,6 +169,7 @@ impl NetworkDriver {
             name,
             input: NetworkInput::new(network, None),
             network: StreamingNetwork::new(network, device),
+            creep: Creep::default(),
         }
     }
 }
@@ -166,12 +181,21 @@ impl DrivingPolicy for NetworkDriver {
 
     fn plan(&mut self, context: &StepContext) -> Result<Plan, DriveError> {
         let frame = sensor_frame(context.world, context.step, &context.pose, context.scene);
+        let clear = frame.scan.present().is_some_and(|s| clear_ahead(&s.points));
         let mut input = self.input.prepare(&frame).map_err(DriveError::Policy)?;
         input.goal = context.goal;
         let decision: Decision = self.network.step(input).map_err(DriveError::Policy)?;
+        let creeping =
+            self.creep
+                .update(context.speed_m_s, clear, fusenav_synth::expert::FRAME_DT_S);
         Ok(Plan {
-            waypoints: decision.waypoints,
+            waypoints: if creeping {
+                goal_arc(context.goal, CREEP_SPEED_M_S)
+            } else {
+                decision.waypoints
+            },
             fusion_weights: decision.fusion_weights,
+            creeping,
         })
     }
 }
