@@ -15,7 +15,7 @@ use nalgebra::{Matrix3, Matrix4, Vector3};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::corrupt::{Corruption, Target, SEVERITIES};
+use crate::corrupt::{gaussian, Corruption, Target, SEVERITIES};
 use crate::sample::SampleData;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -173,13 +173,6 @@ fn scan_mut(scan: &mut Observation<fusenav_kitti::Scan>) -> Option<&mut fusenav_
         Observation::Present(s) => Some(s),
         _ => None,
     }
-}
-
-/// A standard normal sample (Box-Muller).
-fn gaussian(rng: &mut impl Rng) -> f32 {
-    let u1: f32 = rng.random_range(f32::EPSILON..1.0);
-    let u2: f32 = rng.random();
-    (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
 }
 
 /// The mirror image about the ego x-z plane.
