@@ -393,9 +393,39 @@ pub fn report(results: &[ModelResults]) -> String {
                 r.model,
                 summary_table(&rows)
             );
+            if let Some(table) = reliability_table(r) {
+                let _ = writeln!(md, "{table}");
+            }
         }
     }
     md
+}
+
+/// The mean health of each sensor beside the model's reliability scores
+/// and fusion weights, clean and under each corruption; `None` for a model
+/// without reliability scores.
+fn reliability_table(r: &ModelResults) -> Option<String> {
+    let pair = |p: [f64; 2]| format!("{:.2} / {:.2}", p[0], p[1]);
+    let clean = r.clean.overall()?;
+    clean.reliability?;
+    let mut table = String::from(
+        "| | health cam / LiDAR | reliability cam / LiDAR | weights cam / LiDAR |\n|---|---|---|---|\n",
+    );
+    let rows =
+        std::iter::once(("clean".to_string(), clean)).chain(r.corrupted.iter().filter_map(|c| {
+            let (name, severity) = c.corruption.as_ref()?;
+            Some((format!("{name}@{severity}"), c.overall()?))
+        }));
+    for (name, s) in rows {
+        let _ = writeln!(
+            table,
+            "| {name} | {} | {} | {} |",
+            pair(s.health),
+            s.reliability.map_or("-".into(), pair),
+            s.fusion_weights.map_or("-".into(), pair)
+        );
+    }
+    Some(table)
 }
 
 /// Where a model's estimated trajectory of a sequence is written: the file

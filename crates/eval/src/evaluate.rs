@@ -71,6 +71,9 @@ pub struct FrameResult {
     pub lp1_m: Option<f64>,
     #[serde(skip)]
     pub bev: Option<BevIou>,
+    /// The health of (camera, LiDAR) at frame t after the corruption, the
+    /// reliability scores' training target (1, 1 on clean frames).
+    pub health: [f32; 2],
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -108,6 +111,10 @@ pub struct Summary {
     pub bev: Option<BevIouSummary>,
     /// Mean (camera, LiDAR) fusion weights, for models that report them.
     pub fusion_weights: Option<[f64; 2]>,
+    /// Mean (camera, LiDAR) reliability scores, for models that report them.
+    pub reliability: Option<[f64; 2]>,
+    /// Mean (camera, LiDAR) health of the frames.
+    pub health: [f64; 2],
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -147,19 +154,30 @@ impl EvalResult {
             }
         }
         let nav = scores.summary()?;
-        let weights: Vec<[f32; 2]> = frames
-            .iter()
-            .filter_map(|f| f.prediction.fusion_weights)
-            .collect();
+        let pair_mean = |pairs: Vec<[f32; 2]>| {
+            (!pairs.is_empty()).then(|| {
+                let n = pairs.len() as f64;
+                [0, 1].map(|i| pairs.iter().map(|w| f64::from(w[i])).sum::<f64>() / n)
+            })
+        };
         Some(Summary {
             navigation: nav,
             lp_m: mean(frames.iter().filter_map(|f| f.lp_m)),
             lp1_m: mean(frames.iter().filter_map(|f| f.lp1_m)),
             bev: bev.map(|b| b.summary()),
-            fusion_weights: (!weights.is_empty()).then(|| {
-                let n = weights.len() as f64;
-                [0, 1].map(|i| weights.iter().map(|w| f64::from(w[i])).sum::<f64>() / n)
-            }),
+            fusion_weights: pair_mean(
+                frames
+                    .iter()
+                    .filter_map(|f| f.prediction.fusion_weights)
+                    .collect(),
+            ),
+            reliability: pair_mean(
+                frames
+                    .iter()
+                    .filter_map(|f| f.prediction.reliability)
+                    .collect(),
+            ),
+            health: pair_mean(frames.iter().map(|f| f.health).collect()).unwrap_or([1.0, 1.0]),
         })
     }
 
@@ -178,23 +196,26 @@ impl EvalResult {
     }
 }
 
+/// Sample `index` under the corruption of `options`, and the health of
+/// (camera, LiDAR) at its frame t.
 fn corrupted_sample(
     set: &SampleSet,
     index: usize,
     options: &EvalOptions,
-) -> Result<SampleData, fusenav_kitti::KittiError> {
+) -> Result<(SampleData, [f32; 2]), fusenav_kitti::KittiError> {
     let Some((corruption, severity)) = options.corruption else {
-        return set.load(index);
+        return Ok((set.load(index)?, [1.0, 1.0]));
     };
     let (camera_delay, lidar_delay) = corruption.delays(severity);
     let mut sample = set.load_delayed(index, camera_delay, lidar_delay)?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(
         options.seed ^ (index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
     );
+    let mut health = [1.0, 1.0];
     for frame in &mut sample.history {
-        corruption.apply(frame, severity, &mut rng);
+        health = corruption.apply(frame, severity, &mut rng);
     }
-    Ok(sample)
+    Ok((sample, health))
 }
 
 /// Evaluates `predictor` on `set`; `progress(done, total)` after each batch.
@@ -217,11 +238,15 @@ pub fn evaluate(
     let name = predictor.name();
     let mut frames = Vec::with_capacity(total);
     let mut batch = Vec::with_capacity(predictor.batch_size());
+    let mut healths = Vec::with_capacity(predictor.batch_size());
     let mut loader = loader.peekable();
     while loader.peek().is_some() {
         batch.clear();
-        for sample in loader.by_ref().take(predictor.batch_size().max(1)) {
-            batch.push(sample?);
+        healths.clear();
+        for loaded in loader.by_ref().take(predictor.batch_size().max(1)) {
+            let (sample, health) = loaded?;
+            batch.push(sample);
+            healths.push(health);
         }
         let predictions = predictor
             .predict(&batch)
@@ -236,8 +261,8 @@ pub fn evaluate(
                 expected: batch.len(),
             });
         }
-        for (sample, prediction) in batch.iter().zip(predictions) {
-            frames.push(frame_result(sample, prediction));
+        for ((sample, health), prediction) in batch.iter().zip(&healths).zip(predictions) {
+            frames.push(frame_result(sample, prediction, *health));
         }
         progress(frames.len(), total);
     }
@@ -250,7 +275,7 @@ pub fn evaluate(
     })
 }
 
-fn frame_result(sample: &SampleData, prediction: Decision) -> FrameResult {
+fn frame_result(sample: &SampleData, prediction: Decision, health: [f32; 2]) -> FrameResult {
     let bev = prediction.bev.as_ref().map(|cells| {
         let truth: Vec<u8> = sample.bev.cells.iter().map(|&c| c as u8).collect();
         let mut iou = BevIou::default();
@@ -274,6 +299,7 @@ fn frame_result(sample: &SampleData, prediction: Decision) -> FrameResult {
         lp_m: None,
         lp1_m: None,
         bev,
+        health,
     }
 }
 

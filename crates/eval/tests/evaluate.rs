@@ -143,4 +143,11 @@ fn corruptions_reach_the_predictor_and_are_recorded() {
     }
     assert!(missing_points.iter().all(|&n| n == 0));
     assert_eq!(missing.frames.len(), 6);
+    // Each frame carries its sensors' health: a tenth of the points kept is
+    // a LiDAR at a tenth of its health, a missing one at 0.
+    let health = |r: &fusenav_eval::evaluate::EvalResult| r.overall().unwrap().health;
+    assert_eq!(health(&clean), [1.0, 1.0]);
+    let [camera, lidar] = health(&reduced);
+    assert!(camera == 1.0 && (lidar - 0.1).abs() < 0.03, "{lidar}");
+    assert_eq!(health(&missing), [1.0, 0.0]);
 }
