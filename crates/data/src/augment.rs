@@ -158,10 +158,7 @@ pub fn corrupt(sample: &mut SampleData, config: &AugmentConfig, rng: &mut impl R
     }
     let corruption = trained[rng.random_range(0..trained.len())];
     let severity = rng.random_range(SEVERITIES);
-    let mut health = [1.0, 1.0];
-    for frame in &mut sample.history {
-        health = corruption.apply(frame, severity, rng);
-    }
+    let health = corruption.apply_to_window(&mut sample.history, severity, rng);
     if corruption.target() == Target::Lidar {
         sample.registered_motion = None;
     }

@@ -120,6 +120,21 @@ impl Corruption {
         self.delays(5) == (0, 0)
     }
 
+    /// Corrupts every frame of a window alike (a weather lasts) and returns
+    /// the health of the last frame's sensors, frame t's ([`Self::apply`]).
+    pub fn apply_to_window(
+        self,
+        frames: &mut [FrameData],
+        severity: u8,
+        rng: &mut impl Rng,
+    ) -> [f32; 2] {
+        let mut health = [1.0, 1.0];
+        for frame in frames {
+            health = self.apply(frame, severity, rng);
+        }
+        health
+    }
+
     /// The health of a camera under this corruption at `severity`: 1
     /// untouched, falling with the severity to 0.1 at 5, 0 when missing.
     fn camera_health(self, severity: u8) -> f32 {

@@ -136,6 +136,14 @@ fn mean(values: impl Iterator<Item = f64>) -> Option<f64> {
     (n > 0).then(|| sum / n as f64)
 }
 
+/// The mean of (camera, LiDAR) pairs; `None` for none.
+fn pair_mean(pairs: impl Iterator<Item = [f32; 2]>) -> Option<[f64; 2]> {
+    let (sum, n) = pairs.fold(([0.0; 2], 0usize), |(s, n), p| {
+        ([s[0] + f64::from(p[0]), s[1] + f64::from(p[1])], n + 1)
+    });
+    (n > 0).then(|| sum.map(|v| v / n as f64))
+}
+
 impl EvalResult {
     /// The paper's metrics over the frames `keep` selects; `None` if none.
     pub fn summary(&self, keep: impl Fn(&FrameResult) -> bool) -> Option<Summary> {
@@ -154,30 +162,14 @@ impl EvalResult {
             }
         }
         let nav = scores.summary()?;
-        let pair_mean = |pairs: Vec<[f32; 2]>| {
-            (!pairs.is_empty()).then(|| {
-                let n = pairs.len() as f64;
-                [0, 1].map(|i| pairs.iter().map(|w| f64::from(w[i])).sum::<f64>() / n)
-            })
-        };
         Some(Summary {
             navigation: nav,
             lp_m: mean(frames.iter().filter_map(|f| f.lp_m)),
             lp1_m: mean(frames.iter().filter_map(|f| f.lp1_m)),
             bev: bev.map(|b| b.summary()),
-            fusion_weights: pair_mean(
-                frames
-                    .iter()
-                    .filter_map(|f| f.prediction.fusion_weights)
-                    .collect(),
-            ),
-            reliability: pair_mean(
-                frames
-                    .iter()
-                    .filter_map(|f| f.prediction.reliability)
-                    .collect(),
-            ),
-            health: pair_mean(frames.iter().map(|f| f.health).collect()).unwrap_or([1.0, 1.0]),
+            fusion_weights: pair_mean(frames.iter().filter_map(|f| f.prediction.fusion_weights)),
+            reliability: pair_mean(frames.iter().filter_map(|f| f.prediction.reliability)),
+            health: pair_mean(frames.iter().map(|f| f.health)).unwrap_or([1.0, 1.0]),
         })
     }
 
@@ -211,10 +203,7 @@ fn corrupted_sample(
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(
         options.seed ^ (index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
     );
-    let mut health = [1.0, 1.0];
-    for frame in &mut sample.history {
-        health = corruption.apply(frame, severity, &mut rng);
-    }
+    let health = corruption.apply_to_window(&mut sample.history, severity, &mut rng);
     Ok((sample, health))
 }
 
