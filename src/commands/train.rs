@@ -25,8 +25,13 @@ pub struct TrainArgs {
     #[arg(long)]
     run: Option<PathBuf>,
     /// Continue the run from its last checkpoint.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "init_from")]
     resume: bool,
+    /// Fine-tune: start a fresh run (epoch 0, new optimiser and schedule)
+    /// from the weights of a saved model folder (models/full, or a run's
+    /// checkpoints/best) of the config's kind and variant.
+    #[arg(long)]
+    init_from: Option<PathBuf>,
     /// The epoch budget (overrides the config's `recipe.max_epochs`), to
     /// train peers with the same budget.
     #[arg(long)]
@@ -59,6 +64,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     let options = TrainOptions {
         run_dir: run_dir(&args.config, args.run),
         resume: args.resume,
+        init_from: args.init_from,
         device: devices.first().cloned().unwrap_or_else(Device::flex),
         replicas: devices.iter().skip(1).cloned().collect(),
         stop_after_steps: None,

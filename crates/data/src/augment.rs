@@ -95,7 +95,12 @@ impl AugmentConfig {
     }
 }
 
-/// Applies each augmentation with its probability.
+/// Applies each augmentation with its probability. The geometric ones move
+/// every scan; the noise (jitter, dropout) only those the input reads: a
+/// motion history already registered from the clean scans (the trainer's
+/// cache) does not read the scans before the window, and noise on them is
+/// a loader's work wasted. Run after [`corrupt`], which drops that motion
+/// where it corrupts the LiDAR.
 pub fn augment(sample: &mut SampleData, config: &AugmentConfig, rng: &mut impl Rng) {
     if rng.random_bool(config.flip_prob.clamp(0.0, 1.0)) {
         flip(sample);
@@ -121,7 +126,7 @@ pub fn augment(sample: &mut SampleData, config: &AugmentConfig, rng: &mut impl R
     }
     if rng.random_bool(config.jitter_prob.clamp(0.0, 1.0)) {
         for scan in sample
-            .history
+            .frames_read_mut()
             .iter_mut()
             .filter_map(|f| scan_mut(&mut f.scan))
         {
@@ -135,7 +140,7 @@ pub fn augment(sample: &mut SampleData, config: &AugmentConfig, rng: &mut impl R
     if rng.random_bool(config.dropout_prob.clamp(0.0, 1.0)) {
         let keep = 1.0 - rng.random_range(0.0..=config.max_dropout.clamp(0.0, 1.0));
         for scan in sample
-            .history
+            .frames_read_mut()
             .iter_mut()
             .filter_map(|f| scan_mut(&mut f.scan))
         {
@@ -147,6 +152,7 @@ pub fn augment(sample: &mut SampleData, config: &AugmentConfig, rng: &mut impl R
 /// Corrupts the whole window with the probability of the config, a
 /// corruption and severity drawn among those trained on; returns the
 /// health of (camera, LiDAR) at frame t, the reliability scores' target.
+/// Runs on the scans as recorded, before [`augment`].
 pub fn corrupt(sample: &mut SampleData, config: &AugmentConfig, rng: &mut impl Rng) -> [f32; 2] {
     let trained: Vec<Corruption> = Corruption::ALL
         .iter()

@@ -36,6 +36,8 @@ pub struct SampleData {
     /// history registers ([`MOTIONS`] motions need as many frames and one;
     /// image and projection not read), then the window t-T+1..=t.
     pub history: Vec<FrameData>,
+    /// The last this many frames of `history` are the window.
+    pub window_frames: usize,
     pub targets: Targets,
     pub bev: BevGrid,
     /// The generator's scenario tags of frame t, where the data has them.
@@ -56,6 +58,17 @@ pub struct SampleData {
 impl SampleData {
     pub fn current(&self) -> &FrameData {
         &self.history[self.history.len() - 1]
+    }
+
+    /// The frames whose scans the network's input reads: the window's, and
+    /// those before it too where the motion history is still to be
+    /// registered from the scans.
+    pub fn frames_read_mut(&mut self) -> &mut [FrameData] {
+        let first = match self.registered_motion {
+            Some(_) => self.history.len().saturating_sub(self.window_frames),
+            None => 0,
+        };
+        &mut self.history[first..]
     }
 }
 
@@ -225,6 +238,7 @@ impl SampleSet {
         Ok(SampleData {
             sequence: seq.name.clone(),
             frame: t,
+            window_frames: window.clone().count(),
             history,
             targets,
             bev,

@@ -64,6 +64,7 @@ fn sample(yaw_rate: f64) -> SampleData {
         sequence: "00".into(),
         frame: 3,
         history: vec![frame],
+        window_frames: 1,
         targets: targets_at(&drive(40, 0.8, yaw_rate), 3).unwrap(),
         bev,
         tags: None,
@@ -345,4 +346,40 @@ fn registered_motions_move_with_the_points_and_a_lidar_corruption_drops_them() {
         }
     }
     assert!(kept > 10 && dropped > 10, "{kept} kept, {dropped} dropped");
+}
+
+#[test]
+fn noise_spares_the_scans_before_the_window_only_where_the_motion_is_registered() {
+    let mut original = sample(0.0);
+    let before_window = original.history[0].clone();
+    original.history.insert(0, before_window);
+    original.past_motion.insert(0, [0.0; 6]);
+    let noise = AugmentConfig {
+        jitter_prob: 1.0,
+        dropout_prob: 1.0,
+        ..AugmentConfig::none()
+    };
+    let scan = |s: &SampleData, k: usize| match &s.history[k].scan {
+        Observation::Present(scan) => scan.points.clone(),
+        _ => panic!("frame {k} has its scan"),
+    };
+    for registered in [true, false] {
+        let mut s = original.clone();
+        s.registered_motion = registered.then(|| vec![None, None]);
+        augment(
+            &mut s,
+            &noise,
+            &mut rand_chacha::ChaCha8Rng::seed_from_u64(9),
+        );
+        assert_ne!(
+            scan(&s, 1),
+            scan(&original, 1),
+            "the window's scan is noised"
+        );
+        assert_eq!(
+            scan(&s, 0) == scan(&original, 0),
+            registered,
+            "the scan before the window is read only to register the motion"
+        );
+    }
 }

@@ -12,6 +12,9 @@ pub const LIDAR_QUALITY_FEATURES: usize = 6;
 /// Returns a full HDL-64E sweep would give: 64 beams x about 2000 azimuths.
 pub const EXPECTED_RETURNS: f32 = 64.0 * 2000.0;
 
+/// The floor of the returns feature: 1/1024 of a sweep, 125 returns.
+pub const FEWEST_HALVINGS: f32 = -10.0;
+
 /// Statistics of an image on a 0..1 grey scale.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ImageQuality {
@@ -109,15 +112,21 @@ impl LidarQuality {
         }
     }
 
-    /// Network input: each statistic on a scale of about 0..1.
+    /// Network input, scaled so that what a degradation changes moves a
+    /// feature by a unit or more: the reliability scorer has to learn a steep
+    /// function of them, and on scales of 0..1 (a fog that took a third of
+    /// the returns moved its input by 0.16) its small weights never did.
+    /// The first is the returns in halvings below a full sweep (0 full, -1
+    /// half, at most [`FEWEST_HALVINGS`] below).
     pub fn features(&self) -> [f32; LIDAR_QUALITY_FEATURES] {
+        let halvings = ((1.0 + self.point_count as f32) / (1.0 + EXPECTED_RETURNS)).log2();
         [
-            (1.0 + self.point_count as f32).ln() / (1.0 + EXPECTED_RETURNS).ln(),
-            self.return_ratio.min(1.5),
-            self.intensity_mean,
-            self.intensity_std * 2.0,
-            self.range_mean_m / 40.0,
-            self.range_std_m / 20.0,
+            halvings.max(FEWEST_HALVINGS),
+            self.return_ratio.min(1.5) * 4.0,
+            self.intensity_mean * 5.0,
+            self.intensity_std * 4.0,
+            self.range_mean_m / 10.0,
+            self.range_std_m / 5.0,
         ]
     }
 }
@@ -185,9 +194,31 @@ mod tests {
     }
 
     #[test]
-    fn an_empty_scan_has_zero_statistics() {
+    fn an_empty_scan_has_the_fewest_returns_and_zero_statistics() {
         let q = LidarQuality::measure(&[]);
         assert_eq!(q.point_count, 0);
-        assert!(q.features().iter().all(|f| *f == 0.0));
+        let features = q.features();
+        assert_eq!(features[0], FEWEST_HALVINGS);
+        assert!(features[1..].iter().all(|f| *f == 0.0));
+    }
+
+    #[test]
+    fn halving_the_returns_lowers_the_returns_feature_by_one() {
+        let scan = |n: usize| -> Vec<VeloPoint> {
+            (0..n)
+                .map(|i| VeloPoint {
+                    x: 10.0 + (i % 50) as f32,
+                    y: 0.0,
+                    z: -1.0,
+                    reflectance: 0.3,
+                })
+                .collect()
+        };
+        let (full, half) = (
+            LidarQuality::measure(&scan(60_000)).features(),
+            LidarQuality::measure(&scan(30_000)).features(),
+        );
+        assert!((full[0] - half[0] - 1.0).abs() < 1e-3);
+        assert!((full[1] - 2.0 * half[1]).abs() < 1e-3);
     }
 }

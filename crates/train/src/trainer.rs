@@ -8,7 +8,7 @@
 //! Run folder: `config.toml`, `metrics.jsonl` (one line an epoch), `curves.png`,
 //! `checkpoints/last/` (network, optimiser, state) and `checkpoints/best/`.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -39,6 +39,9 @@ pub struct TrainOptions {
     pub run_dir: PathBuf,
     /// Continue from `run_dir/checkpoints/last`.
     pub resume: bool,
+    /// A fresh run (epoch 0, a new optimiser and schedule) from this saved
+    /// network's weights: a fine-tune. Its kind and variant must be the config's.
+    pub init_from: Option<PathBuf>,
     /// The device to train on (autodiff is added here).
     pub device: Device,
     /// Further devices for data parallelism: each batch is split over
@@ -89,6 +92,30 @@ fn epoch_order(samples: usize, limit: Option<usize>, seed: u64, epoch: usize) ->
 }
 
 /// Trains as `config` says; `progress` sees every step.
+/// The saved network of `dir`, refused unless it is the kind and variant
+/// that `config` trains.
+fn initial_weights(
+    dir: &Path,
+    config: &TrainConfig,
+    device: &Device,
+) -> Result<Network, TrainError> {
+    let network = Network::load(dir, device)?;
+    let info = network.info();
+    let model = &config.model;
+    let same_variant =
+        model.kind == fusenav_model::ModelKind::Transfuser || info.variant == model.variant;
+    if info.kind != model.kind || !same_variant {
+        return Err(checkpoint(
+            dir,
+            format!(
+                "holds a {:?} network of variant {}, the config trains {:?} {}",
+                info.kind, info.variant, model.kind, model.variant
+            ),
+        ));
+    }
+    Ok(network)
+}
+
 pub fn train(
     config: &TrainConfig,
     options: &TrainOptions,
@@ -118,19 +145,21 @@ pub fn train(
     let (mut network, mut optim, mut state) = if options.resume {
         load_checkpoint(&last_dir, &device, new_optimizer(config))?
     } else {
-        let model = &config.model;
-        (
-            Network::new(
-                model.kind,
-                &model.variant,
-                model.motion_prior,
-                model.motion_history,
-                model.waypoint_base(),
-                &device,
-            )?,
-            new_optimizer(config),
-            State::default(),
-        )
+        let network = match &options.init_from {
+            Some(dir) => initial_weights(dir, config, &device)?,
+            None => {
+                let model = &config.model;
+                Network::new(
+                    model.kind,
+                    &model.variant,
+                    model.motion_prior,
+                    model.motion_history,
+                    model.waypoint_base(),
+                    &device,
+                )?
+            }
+        };
+        (network, new_optimizer(config), State::default())
     };
     let train_samples = recipe
         .max_train_samples
@@ -279,8 +308,8 @@ impl Run<'_> {
                     seed ^ ((epoch as u64) << 32 | position as u64)
                         .wrapping_mul(0x9E37_79B9_7F4A_7C15),
                 );
-                augment(&mut sample, &augment_config, &mut rng);
                 let health = corrupt(&mut sample, &augment_config, &mut rng);
+                augment(&mut sample, &augment_config, &mut rng);
                 let mut prepared =
                     prepare(&sample, steps, &preprocess).map_err(|e| e.to_string())?;
                 prepared.targets.health = health;

@@ -29,6 +29,7 @@ fn options(
     TrainOptions {
         run_dir: run_dir.to_path_buf(),
         resume,
+        init_from: None,
         device: Device::flex(),
         replicas: Vec::new(),
         stop_after_steps,
@@ -99,6 +100,45 @@ fn resumed_run_matches_an_uninterrupted_one() {
     // The best checkpoint loads back as a network.
     let network = Network::load(&whole.join("checkpoints/best"), &Device::flex()).unwrap();
     assert_eq!(network.name(), "full");
+}
+
+#[test]
+fn a_fine_tune_starts_a_fresh_run_from_the_saved_weights() {
+    let (_guard, dir, mut config) = tiny_run();
+    config.recipe.max_epochs = 1;
+    let base = dir.path().join("base");
+    let trained = train(&config, &options(&base, false, None), &mut |_| {}).unwrap();
+
+    // At a learning rate of 0 only the batch-norm statistics move: the
+    // fine-tune's validation loss is the saved model's, a fresh start's is not.
+    config.recipe.learning_rate = 0.0;
+    config.recipe.min_learning_rate = 0.0;
+    let from = |run: &str, init: Option<&std::path::Path>| TrainOptions {
+        init_from: init.map(|p| p.to_path_buf()),
+        ..options(&dir.path().join(run), false, None)
+    };
+    let best = base.join("checkpoints/best");
+    let tuned = train(&config, &from("tuned", Some(&best)), &mut |_| {}).unwrap();
+    let fresh = train(&config, &from("fresh", None), &mut |_| {}).unwrap();
+    assert_eq!(tuned.history[0].epoch, 0, "a new run, not a resumed one");
+    let (base, tuned, fresh) = (
+        trained.history[0].val_loss,
+        tuned.history[0].val_loss,
+        fresh.history[0].val_loss,
+    );
+    assert!(
+        (tuned - base).abs() < (fresh - base).abs(),
+        "saved {base}, fine-tuned {tuned}, fresh {fresh}"
+    );
+
+    // Weights of another kind of network are refused, naming the folder.
+    config.model.kind = fusenav_model::ModelKind::Transfuser;
+    let err = train(&config, &from("peer", Some(&best)), &mut |_| {}).unwrap_err();
+    let text = err.to_string();
+    assert!(
+        text.contains("checkpoints/best") && text.contains("Transfuser"),
+        "{text}"
+    );
 }
 
 #[test]
