@@ -87,13 +87,14 @@ impl Network {
         Ok(match kind {
             ModelKind::Fusion => {
                 let variant = variant_named(variant)?;
-                let config = FusionNetConfig {
+                let mut config = FusionNetConfig {
                     motion_prior,
                     motion_history: Some(motion_history),
                     accelerated_base: Some(accelerated_base),
                     goal_arc_base: Some(goal_arc_base),
                     ..FusionNetConfig::variant(variant)
                 };
+                config.fusion.reliability.scaled_lidar_quality = Some(true);
                 Network::Fusion {
                     model: config.init(device)?,
                     config,

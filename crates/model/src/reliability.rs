@@ -4,6 +4,7 @@
 
 use burn::prelude::*;
 use burn::tensor::activation::sigmoid;
+use fusenav_points::quality::LIDAR_UNIT_SCALES;
 use fusenav_points::{IMAGE_QUALITY_FEATURES, LIDAR_QUALITY_FEATURES};
 
 use crate::blocks::{Mlp, MlpConfig};
@@ -12,19 +13,34 @@ use crate::blocks::{Mlp, MlpConfig};
 pub struct ReliabilityConfig {
     #[config(default = 32)]
     pub hidden: usize,
+    /// Whether the LiDAR scorer reads the quality features on the scales of
+    /// `LidarQuality::features`; None in checkpoints written before those
+    /// scales, whose scorer reads them mapped back by [`LIDAR_UNIT_SCALES`].
+    #[config(default = "None")]
+    pub scaled_lidar_quality: Option<bool>,
 }
 
 #[derive(Module, Debug)]
 pub struct ModalityReliability {
     mlp: Mlp,
+    /// (scale, offset) per quality feature, applied before the MLP.
+    #[module(skip)]
+    quality_map: Option<Vec<(f32, f32)>>,
 }
 
 impl ModalityReliability {
-    fn new(quality: usize, learned: usize, hidden: usize, device: &Device) -> Self {
+    fn new(
+        quality: usize,
+        learned: usize,
+        hidden: usize,
+        quality_map: Option<Vec<(f32, f32)>>,
+        device: &Device,
+    ) -> Self {
         Self {
             mlp: MlpConfig::new(vec![quality + learned, hidden, 1])
                 .with_relu_last(false)
                 .init(device),
+            quality_map,
         }
     }
 
@@ -33,7 +49,18 @@ impl ModalityReliability {
     /// # Shapes
     /// `quality [F, Q]`, `learned [F, D]` -> `[F]`
     pub fn logit(&self, quality: Tensor<2>, learned: Tensor<2>) -> Tensor<1> {
-        let [f, _] = quality.dims();
+        let [f, q] = quality.dims();
+        let quality = match &self.quality_map {
+            Some(map) => {
+                let device = quality.device();
+                let row = |values: Vec<f32>| {
+                    Tensor::<1>::from_data(TensorData::new(values, [q]), &device).unsqueeze::<2>()
+                };
+                quality * row(map.iter().map(|m| m.0).collect())
+                    + row(map.iter().map(|m| m.1).collect())
+            }
+            None => quality,
+        };
         self.mlp
             .forward(Tensor::cat(vec![quality, learned], 1))
             .reshape([f])
@@ -59,9 +86,59 @@ impl ReliabilityConfig {
                 IMAGE_QUALITY_FEATURES,
                 image_dim,
                 self.hidden,
+                None,
                 device,
             ),
-            lidar: ModalityReliability::new(LIDAR_QUALITY_FEATURES, point_dim, self.hidden, device),
+            lidar: ModalityReliability::new(
+                LIDAR_QUALITY_FEATURES,
+                point_dim,
+                self.hidden,
+                (self.scaled_lidar_quality != Some(true)).then(|| LIDAR_UNIT_SCALES.to_vec()),
+                device,
+            ),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_earlier_scorer_reads_the_features_mapped_back_to_its_scales() {
+        let device = Device::flex();
+        let earlier = ModalityReliability::new(
+            LIDAR_QUALITY_FEATURES,
+            2,
+            8,
+            Some(LIDAR_UNIT_SCALES.to_vec()),
+            &device,
+        );
+        let unmapped = ModalityReliability {
+            quality_map: None,
+            ..earlier.clone()
+        };
+        let features = [-1.0f32, 2.0, 0.9, 1.0, 1.2, 2.1];
+        let on_unit_scales: Vec<f32> = features
+            .iter()
+            .zip(LIDAR_UNIT_SCALES)
+            .map(|(f, (scale, offset))| f * scale + offset)
+            .collect();
+        let quality = |v: Vec<f32>| {
+            Tensor::<2>::from_data(TensorData::new(v, [1, LIDAR_QUALITY_FEATURES]), &device)
+        };
+        let learned = Tensor::<2>::from_data(TensorData::new(vec![0.3f32, -0.2], [1, 2]), &device);
+        let logit = |m: &ModalityReliability, v: Vec<f32>| {
+            m.logit(quality(v), learned.clone())
+                .into_data()
+                .to_vec::<f32>()
+                .unwrap()[0]
+        };
+        let (mapped, direct) = (
+            logit(&earlier, features.to_vec()),
+            logit(&unmapped, on_unit_scales),
+        );
+        assert!((mapped - direct).abs() < 1e-5, "{mapped} vs {direct}");
+        assert!((mapped - logit(&unmapped, features.to_vec())).abs() > 1e-4);
     }
 }

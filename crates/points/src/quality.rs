@@ -15,6 +15,22 @@ pub const EXPECTED_RETURNS: f32 = 64.0 * 2000.0;
 /// The floor of the returns feature: 1/1024 of a sweep, 125 returns.
 pub const FEWEST_HALVINGS: f32 = -10.0;
 
+/// (scale, offset) per feature, from [`LidarQuality::features`] to the
+/// 0..1 scales that networks trained before those features read (the log
+/// of the count over that of a full sweep, then the ratio, the intensity
+/// mean, twice its spread, range mean / 40 m and spread / 20 m).
+pub const LIDAR_UNIT_SCALES: [(f32, f32); LIDAR_QUALITY_FEATURES] = [
+    (
+        std::f32::consts::LN_2 / 11.759_793, // ln(1 + EXPECTED_RETURNS)
+        1.0,
+    ),
+    (0.25, 0.0),
+    (0.2, 0.0),
+    (0.5, 0.0),
+    (0.25, 0.0),
+    (0.25, 0.0),
+];
+
 /// Statistics of an image on a 0..1 grey scale.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ImageQuality {
@@ -200,6 +216,30 @@ mod tests {
         let features = q.features();
         assert_eq!(features[0], FEWEST_HALVINGS);
         assert!(features[1..].iter().all(|f| *f == 0.0));
+    }
+
+    #[test]
+    fn the_unit_scales_give_back_the_features_of_earlier_networks() {
+        let points: Vec<VeloPoint> = (0..5000)
+            .map(|i| VeloPoint {
+                x: 3.0 + (i % 70) as f32,
+                y: (i % 13) as f32 - 6.0,
+                z: -1.5,
+                reflectance: (i % 10) as f32 / 10.0,
+            })
+            .collect();
+        let q = LidarQuality::measure(&points);
+        let earlier = [
+            (1.0 + q.point_count as f32).ln() / (1.0 + EXPECTED_RETURNS).ln(),
+            q.return_ratio.min(1.5),
+            q.intensity_mean,
+            q.intensity_std * 2.0,
+            q.range_mean_m / 40.0,
+            q.range_std_m / 20.0,
+        ];
+        for ((f, (scale, offset)), e) in q.features().iter().zip(LIDAR_UNIT_SCALES).zip(earlier) {
+            assert!((f * scale + offset - e).abs() < 1e-5, "{f} -> {e}");
+        }
     }
 
     #[test]
