@@ -131,7 +131,7 @@ mod tests {
         let logit = |m: &ModalityReliability, v: Vec<f32>| {
             m.logit(quality(v), learned.clone())
                 .into_data()
-                .to_vec::<f32>()
+                .try_to_vec::<f32>()
                 .unwrap()[0]
         };
         let (mapped, direct) = (
