@@ -94,9 +94,26 @@ fn resumed_run_matches_an_uninterrupted_one() {
             y.val_loss
         );
     }
-    // Learning happens: the loss on the fixed validation samples falls (the
-    // training loss, over 4 steps of shuffled batches, is too noisy to say).
-    assert!(a[1].val_loss < a[0].val_loss, "the loss falls: {a:?}");
+    // Learning happens: the loss on the fixed validation samples ends below
+    // that of the network trained at a rate of 0 (the training loss, over
+    // shuffled batches, is too noisy to say; so is the validation loss from
+    // one epoch of 4 steps to the next).
+    let mut frozen = config.clone();
+    frozen.recipe.learning_rate = 0.0;
+    frozen.recipe.min_learning_rate = 0.0;
+    frozen.recipe.max_epochs = 1;
+    let untrained = train(
+        &frozen,
+        &options(&dir.path().join("frozen"), false, None),
+        &mut |_| {},
+    )
+    .unwrap()
+    .history[0]
+        .val_loss;
+    assert!(
+        a[1].val_loss < untrained,
+        "the loss falls from {untrained}: {a:?}"
+    );
     // The best checkpoint loads back as a network.
     let network = Network::load(&whole.join("checkpoints/best"), &Device::flex()).unwrap();
     assert_eq!(network.name(), "full");
