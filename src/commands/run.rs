@@ -209,16 +209,19 @@ fn run_sequence(
         summary.faults,
         summary.wall_secs
     );
-    for (stage, p) in [
-        ("read", &summary.read),
-        ("preprocess", &summary.preprocess),
-        ("model", &summary.model),
-        ("total", &summary.total),
-    ] {
-        println!(
-            "  {stage:<10} p50 {:6.1} ms  p99 {:6.1} ms",
-            p.p50_ms, p.p99_ms
-        );
+    // Latencies are of the frames after the warm-up, as the FPS: none, no table.
+    if summary.fps.is_some() {
+        for (stage, p) in [
+            ("read", &summary.read),
+            ("preprocess", &summary.preprocess),
+            ("model", &summary.model),
+            ("total", &summary.total),
+        ] {
+            println!(
+                "  {stage:<10} p50 {:6.1} ms  p99 {:6.1} ms",
+                p.p50_ms, p.p99_ms
+            );
+        }
     }
     println!(
         "  peak RSS {:.0} MB; output in {}",
