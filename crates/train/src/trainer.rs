@@ -91,7 +91,6 @@ fn epoch_order(samples: usize, limit: Option<usize>, seed: u64, epoch: usize) ->
     order
 }
 
-/// Trains as `config` says; `progress` sees every step.
 /// The saved network of `dir`, refused unless it is the kind and variant
 /// that `config` trains.
 fn initial_weights(
@@ -116,6 +115,7 @@ fn initial_weights(
     Ok(network)
 }
 
+/// Trains as `config` says; `progress` sees every step.
 pub fn train(
     config: &TrainConfig,
     options: &TrainOptions,
