@@ -105,15 +105,7 @@ fn train_step(args: &TrainStepArgs, threads: usize) -> anyhow::Result<()> {
     let config = fusenav_train::TrainConfig::read(&super::resolve(&args.config)?)?;
     let batch_size = args.batch.unwrap_or(config.recipe.batch_size).max(1);
     let device = super::device("cpu")?.autodiff();
-    let model = &config.model;
-    let mut network = fusenav_model::Network::new(
-        model.kind,
-        &model.variant,
-        model.motion_prior,
-        model.motion_history,
-        model.waypoint_base(),
-        &device,
-    )?;
+    let mut network = config.model.network(&device)?;
     let steps = network.steps();
     let (root, drive) = fixture_drive()?;
     let calib = read_raw_calib(&root)?;

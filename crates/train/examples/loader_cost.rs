@@ -11,7 +11,6 @@ use std::time::Instant;
 use fusenav_data::augment::{augment, corrupt};
 use fusenav_data::sample::open_from_config;
 use fusenav_kitti::dataset::Part;
-use fusenav_model::Network;
 use fusenav_train::batch::{prepare, MotionCache};
 use fusenav_train::TrainConfig;
 use rand::SeedableRng;
@@ -26,15 +25,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let rounds: usize = args.next().map_or(Ok(3), |s| s.parse())?;
     let config = TrainConfig::read(&config_path)?;
     let set = open_from_config(&config_path, None, Part::Train)?;
-    let model = &config.model;
-    let network = Network::new(
-        model.kind,
-        &model.variant,
-        model.motion_prior,
-        model.motion_history,
-        model.waypoint_base(),
-        &burn::prelude::Device::flex(),
-    )?;
+    let network = config.model.network(&burn::prelude::Device::flex())?;
     let (steps, preprocess) = (network.steps(), network.preprocess_config());
     let motions = MotionCache::new(preprocess.registration.clone());
     let indices: Vec<usize> = (0..samples).map(|i| i * set.len() / samples).collect();

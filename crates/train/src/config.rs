@@ -50,6 +50,21 @@ pub struct ModelChoice {
 }
 
 impl ModelChoice {
+    /// A freshly initialised network of this choice.
+    pub fn network(
+        &self,
+        device: &burn::prelude::Device,
+    ) -> Result<fusenav_model::Network, fusenav_model::ModelError> {
+        fusenav_model::Network::new(
+            self.kind,
+            &self.variant,
+            self.motion_prior,
+            self.motion_history,
+            self.waypoint_base(),
+            device,
+        )
+    }
+
     /// What the network's waypoints build on.
     pub fn waypoint_base(&self) -> fusenav_model::prior::WaypointBase {
         fusenav_model::prior::WaypointBase::from_flags(

@@ -147,17 +147,7 @@ pub fn train(
     } else {
         let network = match &options.init_from {
             Some(dir) => initial_weights(dir, config, &device)?,
-            None => {
-                let model = &config.model;
-                Network::new(
-                    model.kind,
-                    &model.variant,
-                    model.motion_prior,
-                    model.motion_history,
-                    model.waypoint_base(),
-                    &device,
-                )?
-            }
+            None => config.model.network(&device)?,
         };
         (network, new_optimizer(config), State::default())
     };
