@@ -264,6 +264,7 @@ fn closed_loop(model: &Model, quick: bool, out: &Path, device: &Device) -> anyho
         &worlds,
         out,
         false,
+        None,
     )?;
     let full = super::drive::drive_all(
         &mut || {
@@ -273,6 +274,7 @@ fn closed_loop(model: &Model, quick: bool, out: &Path, device: &Device) -> anyho
         &worlds,
         out,
         false,
+        None,
     )?;
     let summaries = [
         fusenav_drive::summarise(&expert),

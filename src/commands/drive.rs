@@ -9,6 +9,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use fusenav_drive::infractions::Infraction;
 use fusenav_drive::policy::{ConstantVelocity, DrivingPolicy, Expert, GoalArc, NetworkDriver};
+use fusenav_drive::record::Recording;
 use fusenav_drive::{drive, summarise, DriveOptions, RouteResult, Summary};
 use fusenav_model::Network;
 use fusenav_synth::{SequenceRenderer, SynthConfig};
@@ -35,6 +36,12 @@ pub struct DriveArgs {
     /// `<out>/<policy>/<route>/`.
     #[arg(long)]
     video: bool,
+    /// Also record each route as a KITTI sequence under this odometry root
+    /// (its id the route's), every frame labelled with the expert's plan
+    /// from where the model drove: data to train on, as DAgger collects
+    /// it (docs/driving.md). One model only.
+    #[arg(long, value_name = "ROOT")]
+    record: Option<PathBuf>,
     #[command(flatten)]
     device: DeviceArg,
 }
@@ -61,6 +68,10 @@ pub fn run(args: DriveArgs) -> anyhow::Result<()> {
     let device = args.device.device()?;
     let config = routes_config(&args.routes, &args.only)?;
     let worlds = worlds(&config)?;
+    anyhow::ensure!(
+        args.record.is_none() || args.models.len() == 1,
+        "--record takes one --model (the routes' recordings would overwrite each other)"
+    );
     let mut summaries = Vec::new();
     let mut all = Vec::new();
     for name in &args.models {
@@ -69,6 +80,7 @@ pub fn run(args: DriveArgs) -> anyhow::Result<()> {
             &worlds,
             &args.out,
             args.video,
+            args.record.as_deref(),
         )?;
         summaries.push(summarise(&results));
         all.extend(results);
@@ -101,17 +113,31 @@ pub fn worlds(config: &SynthConfig) -> anyhow::Result<Vec<SequenceRenderer<'_>>>
 
 /// Each route driven by a fresh policy from `make` (the temporal state
 /// starts anew), printed as it ends and logged under `out` (with a picture
-/// of every step where `video`).
+/// of every step where `video`, recorded as a sequence under `record`).
 pub fn drive_all(
     make: &mut dyn FnMut() -> anyhow::Result<Box<dyn DrivingPolicy>>,
     worlds: &[SequenceRenderer],
     out: &std::path::Path,
     video: bool,
+    record: Option<&std::path::Path>,
 ) -> anyhow::Result<Vec<RouteResult>> {
     let mut results = Vec::new();
     for world in worlds {
         let mut policy = make()?;
-        let result = drive(world, policy.as_mut(), DriveOptions::default())?;
+        let result = match record {
+            Some(root) => {
+                let id = &world.sequence.id;
+                let mut recording = Recording::new(policy.as_mut(), root, id)?;
+                let result = drive(world, &mut recording, DriveOptions::default())?;
+                let kept = recording.finish(world, &result)?;
+                println!(
+                    "  recorded {kept} frames: {}",
+                    root.join("sequences").join(id).display()
+                );
+                result
+            }
+            None => drive(world, policy.as_mut(), DriveOptions::default())?,
+        };
         println!(
             "{:<14} route {:<4} {:>5.1} % of {:.0} m, penalty {:.2}, driving score {:5.1}  {:?}{}  ({} steps, {:.1} s)",
             result.policy,

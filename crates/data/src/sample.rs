@@ -12,7 +12,7 @@ use fusenav_kitti::{KittiError, Observation, Scan};
 use image::RgbImage;
 
 use crate::bev::{occupancy_from_scans, BEV_FRAMES_AROUND};
-use crate::targets::{relative_pose_vector, targets_at, Targets, HORIZON};
+use crate::targets::{relative_pose_vector, targets_at, targets_from_plan, Targets, HORIZON};
 
 /// One decoded frame of a sample's history.
 #[derive(Clone, Debug)]
@@ -87,6 +87,32 @@ pub struct SampleSet {
     samples: Vec<Sample>,
 }
 
+/// The last frames of recorded drives whose records carry the expert's
+/// plan: their targets need no future frames, so they are samples too (the
+/// frames just before a recording's end, a collision say, are the ones it
+/// was made for).
+fn planned_last_frames<'a>(
+    sequences: &'a [SequenceData],
+    window: &'a WindowConfig,
+) -> impl Iterator<Item = Sample> + 'a {
+    sequences.iter().enumerate().flat_map(move |(k, data)| {
+        let tags = data.tags.as_deref().unwrap_or_default();
+        let first = tags
+            .len()
+            .saturating_sub(window.horizon)
+            .max(window.history.saturating_sub(1));
+        (first..tags.len())
+            .step_by(window.stride.max(1))
+            .filter(move |&t| {
+                tags[t]
+                    .expert
+                    .as_ref()
+                    .is_some_and(|expert| expert.plan.is_some())
+            })
+            .map(move |frame| Sample { sequence: k, frame })
+    })
+}
+
 impl SampleSet {
     /// Opens `config`'s sequences of `part` (poses and calibration required).
     pub fn open(config: &DatasetConfig, part: Part) -> Result<Self, KittiError> {
@@ -131,8 +157,10 @@ impl SampleSet {
                 has_bev,
             });
         }
-        let samples = index
-            .samples
+        let mut samples = index.samples;
+        samples.extend(planned_last_frames(&sequences, &window));
+        samples.sort_by_key(|s| (s.sequence, s.frame));
+        let samples = samples
             .into_iter()
             .filter(|sample| {
                 let data = &sequences[sample.sequence];
@@ -199,8 +227,17 @@ impl SampleSet {
         let data = &self.sequences[sample.sequence];
         let seq = &data.sequence;
         let t = sample.frame;
-        let targets = targets_at(&data.ego_poses, t)
-            .ok_or_else(|| KittiError::layout(&seq.root, format!("frame {t} has no targets")))?;
+        let plan = data.tags.as_ref().and_then(|tags| {
+            tags[t]
+                .expert
+                .as_ref()
+                .and_then(|expert| expert.plan.as_ref())
+        });
+        let targets = match plan {
+            Some(plan) => targets_from_plan(&data.ego_poses, t, plan),
+            None => targets_at(&data.ego_poses, t),
+        }
+        .ok_or_else(|| KittiError::layout(&seq.root, format!("frame {t} has no targets")))?;
         let window = self.window.history_of(t);
         let frames = (t + 1).saturating_sub(MOTIONS + 1).min(*window.start())..=t;
         let history = frames

@@ -1,11 +1,14 @@
 //! The targets of docs/targets.md, from the ego (Velodyne-frame) poses of a
-//! sequence: where the human driver actually went.
+//! sequence: where the driver actually went, or where the expert would have
+//! gone from there (closed-loop recordings).
 
 use fusenav_core::nav::{RelativePose, Waypoints, GOAL_DISTANCE_M};
 pub use fusenav_core::nav::{HORIZON, WAYPOINTS, WAYPOINT_STRIDE};
 pub use fusenav_core::se3::{pose_from_relative_vector, relative_pose_vector};
 use fusenav_core::se3::{relative, yaw};
 use fusenav_core::Pose;
+use fusenav_kitti::sidecar::ExpertPlan;
+use nalgebra::{Translation3, UnitQuaternion};
 use serde::{Deserialize, Serialize};
 
 /// The command looks this many frames ahead.
@@ -82,30 +85,62 @@ pub fn targets_at(ego_poses: &[Pose], t: usize) -> Option<Targets> {
         return None;
     }
     let here = &ego_poses[t];
+    let future: Vec<Pose> = ego_poses[t + 1..=t + HORIZON]
+        .iter()
+        .map(|pose| relative(here, pose))
+        .collect();
+    Some(targets_of_future(
+        &relative(&ego_poses[t - 1], here),
+        &future,
+        goal_at(ego_poses, t),
+    ))
+}
+
+/// The targets of frame `t` of a drive that another driver drove, where
+/// the expert's `plan` from there says what it would have done (the motion
+/// target stays the frame's own); `None` without a previous frame or with a
+/// plan shorter than the horizon.
+pub fn targets_from_plan(ego_poses: &[Pose], t: usize, plan: &ExpertPlan) -> Option<Targets> {
+    if t == 0 || t >= ego_poses.len() || plan.path.len() < HORIZON {
+        return None;
+    }
+    let future: Vec<Pose> = plan.path[..HORIZON]
+        .iter()
+        .map(|&[x, y, yaw]| {
+            Pose::from_parts(
+                Translation3::new(f64::from(x), f64::from(y), 0.0),
+                UnitQuaternion::from_euler_angles(0.0, 0.0, f64::from(yaw)),
+            )
+        })
+        .collect();
+    Some(targets_of_future(
+        &relative(&ego_poses[t - 1], &ego_poses[t]),
+        &future,
+        plan.goal,
+    ))
+}
+
+/// The targets of a frame from its motion `dT_t` and the ego's poses at
+/// the next [`HORIZON`] frames in its own frame.
+fn targets_of_future(motion: &Pose, future: &[Pose], goal: [f32; 2]) -> Targets {
     let in_ego = |pose: &Pose| {
-        let p = relative(here, pose).translation.vector;
+        let p = pose.translation.vector;
         [p.x as f32, p.y as f32]
     };
-    let waypoints = std::array::from_fn(|k| in_ego(&ego_poses[t + WAYPOINT_STRIDE * (k + 1)]));
-
-    let travelled = |from: usize, to: usize| -> f64 {
-        ego_poses[from..=to]
+    let waypoints = std::array::from_fn(|k| in_ego(&future[WAYPOINT_STRIDE * (k + 1) - 1]));
+    let path = &future[..COMMAND_HORIZON];
+    let travelled: f64 = path.first().map_or(0.0, |p| p.translation.vector.norm())
+        + path
             .windows(2)
             .map(|w| (w[1].translation.vector - w[0].translation.vector).norm())
-            .sum()
-    };
-    let end = t + COMMAND_HORIZON;
-    let heading_change = yaw(&relative(here, &ego_poses[end])).to_degrees();
-    let command = Command::of_drive(travelled(t, end), heading_change);
-
-    let relative_pose = relative_pose_vector(&relative(&ego_poses[t - 1], here));
-
-    Some(Targets {
+            .sum::<f64>();
+    let heading_change = yaw(&path[COMMAND_HORIZON - 1]).to_degrees();
+    Targets {
         waypoints,
-        command,
-        relative_pose,
-        goal: goal_at(ego_poses, t),
-    })
+        command: Command::of_drive(travelled, heading_change),
+        relative_pose: relative_pose_vector(motion),
+        goal,
+    }
 }
 
 /// The goal of frame t, as a global planner would give it: the ego-frame
@@ -174,6 +209,50 @@ mod tests {
         assert_eq!(stopped.command, Command::Stop);
         // The goal falls back to the last frame when the path is short.
         assert!((stopped.goal[0] - 0.04 * 36.0).abs() < 1e-4);
+    }
+
+    /// A plan that says what the poses drove gives the same targets as the
+    /// poses, but for the goal it carries.
+    #[test]
+    fn a_plan_of_the_driven_path_gives_the_driven_targets() {
+        let poses = drive(60, 0.8, 1f64.to_radians());
+        let t = 5;
+        let path = (1..=HORIZON)
+            .map(|k| {
+                let p = relative(&poses[t], &poses[t + k]);
+                let v = p.translation.vector;
+                [v.x as f32, v.y as f32, yaw(&p) as f32]
+            })
+            .collect();
+        let plan = ExpertPlan {
+            path,
+            goal: [25.0, 3.0],
+        };
+        let (driven, planned) = (
+            targets_at(&poses, t).unwrap(),
+            targets_from_plan(&poses, t, &plan).unwrap(),
+        );
+        assert_eq!(planned.command, driven.command);
+        assert_eq!(planned.relative_pose, driven.relative_pose);
+        assert_eq!(planned.goal, [25.0, 3.0]);
+        for (a, b) in planned.waypoints.iter().zip(&driven.waypoints) {
+            assert!((a[0] - b[0]).abs() < 1e-4 && (a[1] - b[1]).abs() < 1e-4);
+        }
+        // A plan to stop is a stop, whatever the poses did.
+        let stop = ExpertPlan {
+            path: vec![[0.1, 0.0, 0.0]; HORIZON],
+            goal: [25.0, 3.0],
+        };
+        assert_eq!(
+            targets_from_plan(&poses, t, &stop).unwrap().command,
+            Command::Stop
+        );
+        let short = ExpertPlan {
+            path: vec![[0.1, 0.0, 0.0]; HORIZON - 1],
+            ..stop
+        };
+        assert!(targets_from_plan(&poses, t, &short).is_none());
+        assert!(targets_from_plan(&poses, 0, &plan).is_none());
     }
 
     #[test]

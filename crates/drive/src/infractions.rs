@@ -54,6 +54,15 @@ impl Infraction {
         }
     }
 
+    pub fn is_collision(self) -> bool {
+        matches!(
+            self,
+            Infraction::CollisionPedestrian
+                | Infraction::CollisionVehicle
+                | Infraction::CollisionStatic
+        )
+    }
+
     /// A collision with an agent of `class` (a cyclist's bicycle is a
     /// vehicle, as in CARLA).
     pub fn collision_with(class: ObjectClass) -> Self {

@@ -17,6 +17,7 @@ pub mod controller;
 pub mod creep;
 pub mod infractions;
 pub mod policy;
+pub mod record;
 pub mod vehicle;
 pub mod video;
 
@@ -200,9 +201,9 @@ pub fn drive(
     let (start_s, end_s) = (ego_s[0], ego_s[ego_s.len() - 1]);
     let length = end_s - start_s;
     let lights = world
-        .expert_world
+        .expert_knowledge
         .as_ref()
-        .map_or(&[][..], |w| &w.lights[..]);
+        .map_or(&[][..], |k| &k.world.lights[..]);
     let expert_duration = ego_s.len() as f32 * FRAME_DT_S;
     let time_limit = options.time_limit_s.unwrap_or(2.0 * expert_duration + 20.0);
     let (p0, yaw0) = road.sample(start_s);
@@ -218,6 +219,7 @@ pub fn drive(
     let mut progress_mark = (0.0f32, start_s);
     let mut off_road_m = 0.0;
     let mut last_yaw = car.yaw;
+    let mut last_speed = car.speed_m_s;
     let mut step = 0usize;
     let end = loop {
         let time_s = step as f32 * FRAME_DT_S;
@@ -271,15 +273,21 @@ pub fn drive(
         ));
         let yaw_rate = (car.yaw - last_yaw) / FRAME_DT_S;
         last_yaw = car.yaw;
+        let accel = (car.speed_m_s - last_speed) / FRAME_DT_S;
+        last_speed = car.speed_m_s;
         let context = StepContext {
             step,
             time_s,
             pose,
             speed_m_s: car.speed_m_s,
+            accel_m_s2: if step == 0 { 0.0 } else { accel },
             yaw_rate_rad_s: if step == 0 { 0.0 } else { yaw_rate },
+            route_s: s,
+            route_d: d,
             goal: [local.x as f32, local.y as f32],
             world,
             scene: &scene,
+            sensors: std::cell::OnceCell::new(),
         };
         let own = policy.plan(&context)?;
         let plan = if step < options.takeover_steps {

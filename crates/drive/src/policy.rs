@@ -3,6 +3,8 @@
 //! image and scan, streamed with its temporal state and motion prior exactly
 //! as `fusenav run` streams a sequence.
 
+use std::cell::OnceCell;
+
 use burn::prelude::Device;
 use fusenav_core::nav::{Decision, Waypoints, WAYPOINTS, WAYPOINT_STRIDE};
 use fusenav_core::se3::relative;
@@ -26,11 +28,27 @@ pub struct StepContext<'a> {
     /// The ego's Velodyne pose in the world.
     pub pose: Pose,
     pub speed_m_s: f32,
+    /// The change of speed over the last step.
+    pub accel_m_s2: f32,
     pub yaw_rate_rad_s: f32,
+    /// Where the ego is on the route: its arc length along the road, and
+    /// its offset from the route's line (left positive).
+    pub route_s: f32,
+    pub route_d: f32,
     /// The route [`fusenav_core::nav::GOAL_DISTANCE_M`] ahead, ego frame: what a global planner gives.
     pub goal: [f32; 2],
     pub world: &'a SequenceRenderer<'a>,
     pub scene: &'a FrameScene<'a>,
+    /// The sensors from `pose`, rendered when first asked for.
+    pub sensors: OnceCell<FrameData>,
+}
+
+impl StepContext<'_> {
+    /// The camera image and the scan from the ego's pose at this step.
+    pub fn sensors(&self) -> &FrameData {
+        self.sensors
+            .get_or_init(|| sensor_frame(self.world, self.step, &self.pose, self.scene))
+    }
 }
 
 /// A plan, and what the network said of its sensors.
@@ -180,9 +198,9 @@ impl DrivingPolicy for NetworkDriver {
     }
 
     fn plan(&mut self, context: &StepContext) -> Result<Plan, DriveError> {
-        let frame = sensor_frame(context.world, context.step, &context.pose, context.scene);
+        let frame = context.sensors();
         let clear = frame.scan.present().is_some_and(|s| clear_ahead(&s.points));
-        let mut input = self.input.prepare(&frame).map_err(DriveError::Policy)?;
+        let mut input = self.input.prepare(frame).map_err(DriveError::Policy)?;
         input.goal = context.goal;
         let decision: Decision = self.network.step(input).map_err(DriveError::Policy)?;
         let creeping =

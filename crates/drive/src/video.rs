@@ -69,8 +69,8 @@ pub fn step_picture(world: &SequenceRenderer, result: &RouteResult, k: usize) ->
         };
         outline(&mut bev, pose, &UprightBox::agent(agent), colour);
     }
-    if let (Some(expert), Some(road)) = (&world.expert_world, world.world.roads.roads.first()) {
-        for light in &expert.lights {
+    if let (Some(expert), Some(road)) = (&world.expert_knowledge, world.world.roads.roads.first()) {
+        for light in &expert.world.lights {
             let (at, _) = road.sample(light.s);
             let state = light.cycle.state(record.time_s);
             bird_view_mark(

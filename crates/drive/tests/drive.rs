@@ -5,7 +5,7 @@
 
 use burn::prelude::Device;
 use fusenav_drive::infractions::Infraction;
-use fusenav_drive::policy::{sensor_frame, ConstantVelocity, Expert, NetworkDriver};
+use fusenav_drive::policy::{sensor_frame, ConstantVelocity, Expert, GoalArc, NetworkDriver};
 use fusenav_drive::{drive, summarise, DriveOptions, RouteEnd};
 use fusenav_model::{ModelKind, Network};
 use fusenav_synth::{SequenceRenderer, SynthConfig};
@@ -182,4 +182,95 @@ fn the_sensors_at_the_experts_pose_are_the_dataset_frame() {
         let worst = (pa.pixel_from_velo - pb.pixel_from_velo).abs().max();
         assert!(worst < 1e-3, "frame {k}: projections differ by {worst}");
     }
+}
+
+/// A recorded drive is a training sequence: its frames are what the policy
+/// saw, cut before its first collision, and a sample's targets are the
+/// expert's plan from where the policy went, not the policy's own drive.
+#[test]
+fn a_recorded_drive_trains_on_the_experts_plan_from_where_the_policy_went() {
+    use fusenav_data::sample::SampleSet;
+    use fusenav_data::targets::{targets_at, targets_from_plan};
+    use fusenav_drive::record::Recording;
+    use fusenav_kitti::dataset::{CustomSplit, DatasetConfig, Part, Split, WindowConfig};
+
+    let config = routes();
+    let world = SequenceRenderer::new(&config, &config.sequences[1]).unwrap();
+    let root = tempfile::tempdir().unwrap();
+    // Along the route at its own speed, blind to what is on it.
+    let mut policy = GoalArc;
+    let mut recording = Recording::new(&mut policy, root.path(), "t1").unwrap();
+    let result = drive(&world, &mut recording, DriveOptions::default()).unwrap();
+    let kept = recording.finish(&world, &result).unwrap();
+    let first_collision = result
+        .events
+        .iter()
+        .filter(|e| e.kind.is_collision())
+        .map(|e| e.step)
+        .min();
+    assert_eq!(
+        kept,
+        first_collision.unwrap_or(result.steps),
+        "{:?}",
+        result.events
+    );
+    assert!(kept > 40, "{kept} frames kept");
+    let sequences = root.path().join("sequences");
+    assert!(!sequences.join("t1.partial").exists());
+    let images = std::fs::read_dir(sequences.join("t1/image_2"))
+        .unwrap()
+        .count();
+    assert_eq!(images, kept);
+
+    let dataset = DatasetConfig {
+        root: root.path().to_path_buf(),
+        split: Split::Custom(CustomSplit {
+            train: vec!["t1".into()],
+            val: vec![],
+            test: vec![],
+        }),
+        window: WindowConfig::default(),
+    };
+    let set = SampleSet::open(&dataset, Part::Train).unwrap();
+    // Every frame from the window's first: the plans need no future frames.
+    assert_eq!(
+        set.len(),
+        kept - 3,
+        "{} samples of {kept} frames",
+        set.len()
+    );
+    assert_eq!(set.samples().last().map(|s| s.frame), Some(kept - 1));
+    let mut unlike_the_drive = 0;
+    for i in (0..set.len()).step_by(7) {
+        let sample = set.load(i).unwrap();
+        let t = sample.frame;
+        let plan = sample
+            .tags
+            .as_ref()
+            .unwrap()
+            .expert
+            .as_ref()
+            .unwrap()
+            .plan
+            .as_ref()
+            .unwrap();
+        let poses = set.ego_poses(&set.samples()[i]);
+        assert_eq!(Some(sample.targets), targets_from_plan(poses, t, plan));
+        // The policy's own drive, where the frames hold its future.
+        if let Some(driven) = targets_at(poses, t) {
+            let apart = (sample.targets.waypoints[9][0] - driven.waypoints[9][0]).abs();
+            if apart > 1.0 {
+                unlike_the_drive += 1;
+            }
+        }
+        // The frame is the policy's view: the pose it drove at.
+        assert_eq!(
+            sample.current().image.present().map(|i| i.width()),
+            Some(world.camera.size.width)
+        );
+    }
+    assert!(
+        unlike_the_drive > 0,
+        "constant velocity drove as the expert plans"
+    );
 }

@@ -144,6 +144,7 @@ mod tests {
                 light: None,
                 lead: None,
                 stop_m: None,
+                plan: None,
             }),
             swerving: false,
         }

@@ -187,6 +187,23 @@ pub struct ExpertRecord {
     /// Where the ego must stop now (a red light's stop line, a crossing with
     /// someone on it): the distance from its front.
     pub stop_m: Option<f32>,
+    /// The expert's plan from where another driver brought the ego (data
+    /// that a closed-loop drive recorded, as DAgger asks); absent where the
+    /// expert drove the sequence itself.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plan: Option<ExpertPlan>,
+}
+
+/// What the expert would drive from a frame: the frame's targets where the
+/// sequence's own poses are another driver's.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExpertPlan {
+    /// Ego-frame (x m, y m, yaw rad) of each of the next frames.
+    pub path: Vec<[f32; 3]>,
+    /// The ego-frame (x, y) of the route a goal distance ahead, as the
+    /// drive gave it.
+    pub goal: [f32; 2],
 }
 
 /// How far ahead the expert's labels look, metres.
@@ -435,6 +452,10 @@ mod tests {
                 light: Some((LightState::Amber, 12.5)),
                 lead: None,
                 stop_m: Some(12.5),
+                plan: (index == 3).then(|| ExpertPlan {
+                    path: vec![[1.0, 0.1, 0.02], [2.0, 0.3, 0.04]],
+                    goal: [30.0, 2.0],
+                }),
             }),
             swerving: index == 2,
         }

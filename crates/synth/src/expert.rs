@@ -413,6 +413,92 @@ pub fn drive(
     }
 }
 
+/// What the expert knew of a route when it drove it: enough to plan again
+/// from wherever another driver brought the ego (the labels of data that a
+/// closed-loop driver records, as DAgger asks).
+#[derive(Clone, Debug)]
+pub struct ExpertKnowledge {
+    pub profile: SpeedProfile,
+    pub world: ExpertWorld,
+    pub style: DriverStyle,
+    /// [`ExpertDrive::vehicle_tracks`]: the vehicles ahead keep their plans
+    /// whoever drives the ego.
+    pub vehicle_tracks: Vec<Vec<(f32, f32)>>,
+}
+
+impl ExpertKnowledge {
+    /// The expert's drive from the ego at arc length `s`, speed `v` and
+    /// acceleration `a` at time `t0`: its arc length at each of the next
+    /// `frames` frames, and its labels at `t0`. The vehicles ahead drive
+    /// their tracks; the lights, crossings and the road are the route's.
+    pub fn replan(
+        &self,
+        t0: f32,
+        s: f32,
+        v: f32,
+        a: f32,
+        frames: usize,
+    ) -> (Vec<f32>, ExpertRecord) {
+        let view = View {
+            profile: &self.profile,
+            world: &self.world,
+            style: &self.style,
+            front_offset_m: EGO_FRONT_M,
+        };
+        let mut ego = Mover {
+            s,
+            v: v.max(0.0),
+            a,
+            passing_amber: None,
+        };
+        let labels = record(&view, &ego, &self.vehicles_at(t0), t0);
+        let dt = FRAME_DT_S / SUBSTEPS as f32;
+        let mut path = Vec::with_capacity(frames);
+        for frame in 0..frames {
+            for step in 0..SUBSTEPS {
+                let t = t0 + (frame * SUBSTEPS + step) as f32 * dt;
+                let leader = self
+                    .vehicles_at(t)
+                    .into_iter()
+                    .map(|(_, m)| m)
+                    .rfind(|m| m.s > ego.s);
+                let desired = self
+                    .profile
+                    .allowed(ego.s + ego.v * self.style.anticipation_s);
+                view.advance(&mut ego, leader.as_ref(), desired, t, dt);
+            }
+            path.push(ego.s);
+        }
+        (path, labels)
+    }
+
+    /// The vehicles on the road at time `t`, front first, placed along
+    /// their tracks (linear between frames).
+    fn vehicles_at(&self, t: f32) -> Vec<(usize, Mover)> {
+        let mut movers: Vec<(usize, Mover)> = self
+            .vehicle_tracks
+            .iter()
+            .enumerate()
+            .filter_map(|(i, track)| {
+                let k = track.partition_point(|&(tk, _)| tk <= t + 1e-4);
+                let (&(t0, s0), &(t1, s1)) = (track.get(k.checked_sub(1)?)?, track.get(k)?);
+                let v = (s1 - s0) / (t1 - t0).max(1e-3);
+                Some((
+                    i,
+                    Mover {
+                        s: s0 + v * (t - t0).max(0.0),
+                        v,
+                        a: 0.0,
+                        passing_amber: None,
+                    },
+                ))
+            })
+            .collect();
+        movers.sort_by(|a, b| b.1.s.total_cmp(&a.1.s));
+        movers
+    }
+}
+
 /// What a mover sees: the world, the road, how it drives, and where its
 /// front is.
 struct View<'a> {
@@ -492,6 +578,7 @@ fn record(view: &View, ego: &Mover, active: &[(usize, Mover)], t: f32) -> Expert
         light: world.light_ahead(front, t),
         lead,
         stop_m,
+        plan: None,
     }
 }
 
@@ -699,6 +786,93 @@ mod tests {
             .collect();
         assert!(!stopped.is_empty());
         assert!(stopped.iter().all(|(_, &s)| s + EGO_FRONT_M < 300.0));
+    }
+
+    fn queue_world() -> ExpertWorld {
+        ExpertWorld {
+            lights: vec![TrafficLight {
+                s: 300.0,
+                cycle: LightCycle {
+                    green_s: 30.0,
+                    amber_s: 3.0,
+                    red_s: 25.0,
+                    offset_s: 20.0,
+                },
+            }],
+            vehicles: (0..3)
+                .map(|k| Vehicle {
+                    enter_t: k as f32 * 2.0,
+                    enter_ahead_m: 60.0,
+                    speed_factor: 0.9,
+                    exit_s: 1400.0,
+                })
+                .collect(),
+            ..ExpertWorld::default()
+        }
+    }
+
+    fn knowledge(
+        profile: SpeedProfile,
+        world: ExpertWorld,
+        drive: &ExpertDrive,
+    ) -> ExpertKnowledge {
+        ExpertKnowledge {
+            profile,
+            world,
+            style: DriverStyle::default(),
+            vehicle_tracks: drive.vehicle_tracks.clone(),
+        }
+    }
+
+    /// Planning again from its own state, the expert drives on as it did.
+    #[test]
+    fn replanned_from_its_own_drive_it_drives_the_same() {
+        let (profile, world) = (straight(1500.0, 13.0), queue_world());
+        let style = DriverStyle::default();
+        let drive = drive(&profile, &world, &style, 0.0, true, 600);
+        let expert = knowledge(profile, world, &drive);
+        let v = speeds(&drive);
+        for k in [40, 150, 260, 400] {
+            let t = k as f32 * FRAME_DT_S;
+            let a = (v[k] - v[k - 1]) / FRAME_DT_S;
+            let (path, labels) = expert.replan(t, drive.s[k], drive.records[k].speed_mps, a, 20);
+            assert_eq!(labels.reason, drive.records[k].reason, "frame {k}");
+            for (j, s) in path.iter().enumerate() {
+                let own = drive.s[k + 1 + j];
+                assert!(
+                    (s - own).abs() < 0.5,
+                    "frame {k} + {}: {s} against {own}",
+                    j + 1
+                );
+            }
+        }
+    }
+
+    /// Brought too close behind a vehicle at speed, the expert brakes hard
+    /// and stays behind it.
+    #[test]
+    fn replanned_too_close_behind_a_vehicle_it_brakes_and_stays_behind() {
+        let (profile, world) = (straight(1500.0, 13.0), queue_world());
+        let style = DriverStyle::default();
+        let drive = drive(&profile, &world, &style, 0.0, true, 600);
+        let expert = knowledge(profile, world, &drive);
+        let k = 150;
+        let t = k as f32 * FRAME_DT_S;
+        let leader = expert.vehicles_at(t).last().unwrap().1;
+        let s0 = leader.s - VEHICLE_LENGTH_M / 2.0 - EGO_FRONT_M - 4.0;
+        let v0 = leader.v + 4.0;
+        let (path, labels) = expert.replan(t, s0, v0, 0.0, 20);
+        assert_eq!(labels.reason, DriveReason::Following);
+        let own_speed = (path[9] - path[8]) / FRAME_DT_S;
+        assert!(own_speed < v0 - 2.0, "{own_speed} after 1 s from {v0}");
+        for (j, s) in path.iter().enumerate() {
+            let t = t + (j + 1) as f32 * FRAME_DT_S;
+            let ahead = expert.vehicles_at(t).last().unwrap().1.s;
+            assert!(
+                ahead - VEHICLE_LENGTH_M / 2.0 - (s + EGO_FRONT_M) > 0.0,
+                "into the vehicle at {t} s"
+            );
+        }
     }
 
     /// A car sticking out into the lane: the expert slows before it, creeps

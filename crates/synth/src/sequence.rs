@@ -14,7 +14,7 @@ use crate::calib::{kitti_calibration, scaled_size};
 use crate::camera::{render, world_from_ego, CameraModel, Render};
 use crate::config::{Driver, SequenceConfig, SynthConfig, TrajectorySource};
 use crate::error::{Result, SynthError};
-use crate::expert::{self, DriverStyle, ExpertWorld, FRAME_DT_S};
+use crate::expert::{self, DriverStyle, ExpertKnowledge, FRAME_DT_S};
 use crate::layout::{lay_out, obstacle_box, Streets};
 use crate::lidar::scan;
 use crate::light::{EgoAxes, Environment};
@@ -52,9 +52,10 @@ pub struct SequenceRenderer<'c> {
     pub world: World,
     /// The expert's labels of each frame, when it drove.
     pub expert: Option<Vec<ExpertRecord>>,
-    /// The lights and crossings the expert drove by, when it drove (a
-    /// closed-loop drive judges another driver by them).
-    pub expert_world: Option<ExpertWorld>,
+    /// What the expert knew when it drove, when it drove: a closed-loop
+    /// drive judges another driver by its lights, and asks the expert what
+    /// it would do from where that driver went.
+    pub expert_knowledge: Option<ExpertKnowledge>,
     /// Where the ego swerves off its line (the recovery data).
     pub swerves: Vec<Swerve>,
     seed: u64,
@@ -120,7 +121,7 @@ impl<'c> SequenceRenderer<'c> {
         let mut layout = lay_out(streets, &keep_clear, &obstacles, &mut rng);
         let mut signals = Vec::new();
         let mut expert = None;
-        let mut expert_world = None;
+        let mut expert_knowledge = None;
         let mut agents = Vec::new();
         let mut swerves = Vec::new();
         if let Some(plan) = plan {
@@ -151,7 +152,12 @@ impl<'c> SequenceRenderer<'c> {
             layout.roads.paint = plan.paint;
             signals = plan.signals;
             expert = Some(drive.records);
-            expert_world = Some(plan.world);
+            expert_knowledge = Some(ExpertKnowledge {
+                profile: plan.profile,
+                world: plan.world,
+                style: DriverStyle::default(),
+                vehicle_tracks: drive.vehicle_tracks,
+            });
         }
         let times: Vec<f32> = trajectory.times.iter().map(|&t| t as f32).collect();
         let ego = EgoTimeline {
@@ -179,7 +185,7 @@ impl<'c> SequenceRenderer<'c> {
             trajectory,
             world,
             expert,
-            expert_world,
+            expert_knowledge,
             swerves,
             seed,
             sun_azimuth,
