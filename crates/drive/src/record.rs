@@ -23,7 +23,7 @@ use fusenav_kitti::sidecar::{
 };
 use fusenav_kitti::Observation;
 use fusenav_synth::bev::{bev_grid, object_boxes};
-use fusenav_synth::expert::FRAME_DT_S;
+use fusenav_synth::expert::{RoadUser, EGO_FRONT_M, FRAME_DT_S};
 use fusenav_synth::geometry::V3;
 use fusenav_synth::trajectory::velo_pose_on_ground;
 use fusenav_synth::SequenceRenderer;
@@ -100,6 +100,7 @@ impl<'p> Recording<'p> {
             context.route_s,
             context.speed_m_s,
             context.accel_m_s2,
+            &road_users(context),
             HORIZON,
         );
         labels.plan = Some(ExpertPlan {
@@ -209,6 +210,52 @@ impl DrivingPolicy for Recording<'_> {
         self.record_step(context)?;
         Ok(plan)
     }
+}
+
+/// Road users are looked for this far ahead of the ego along its road.
+const ROAD_USERS_AHEAD_M: f32 = 55.0;
+
+/// The scene's agents near the ego road ahead, as the replanning expert
+/// sees them: the ambient ones its rules never had to meet (the followed
+/// vehicles are among them too, on the tracks the expert knows).
+fn road_users(context: &StepContext) -> Vec<RoadUser> {
+    let Some(road) = context.world.world.roads.roads.first() else {
+        return Vec::new();
+    };
+    let corridor = (context.route_d.min(0.0), context.route_d.max(0.0));
+    let window_centre = context.route_s + ROAD_USERS_AHEAD_M / 2.0;
+    context
+        .scene
+        .agents
+        .iter()
+        .filter_map(|agent| {
+            let (s, d) = crate::project(road, agent.center.x, agent.center.y, window_centre);
+            // Outside the projection's window the nearest point is far away.
+            if !(0.0..ROAD_USERS_AHEAD_M).contains(&(s - context.route_s)) || d.abs() > 8.0 {
+                return None;
+            }
+            let (_, heading) = road.sample(s);
+            let (cos, sin) = (heading.cos(), heading.sin());
+            let (vx, vy) = (agent.velocity.x, agent.velocity.y);
+            let (along, across) = (
+                (agent.yaw - heading).cos().abs(),
+                (agent.yaw - heading).sin().abs(),
+            );
+            let back_s = s - 0.5 * (agent.size.x * along + agent.size.y * across);
+            // Beside the ego already: braking would not keep clear of it.
+            if back_s < context.route_s + EGO_FRONT_M {
+                return None;
+            }
+            Some(RoadUser {
+                back_s,
+                d,
+                v_s: vx * cos + vy * sin,
+                v_d: vy * cos - vx * sin,
+                half_width_m: 0.5 * (agent.size.x * across + agent.size.y * along),
+                corridor,
+            })
+        })
+        .collect()
 }
 
 /// The ego-frame (x, y, yaw) of the expert at arc lengths `path_s` of the

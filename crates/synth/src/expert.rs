@@ -19,6 +19,7 @@ use fusenav_kitti::sidecar::{
     ROAD_AHEAD_STEP_M,
 };
 
+use crate::objects::EGO_HALF_EXTENTS;
 use crate::road::PROFILE;
 
 /// The frame period of the generated sequences.
@@ -413,6 +414,42 @@ pub fn drive(
     }
 }
 
+/// A road user that the expert's own drive never met (the generator's
+/// ambient agents), seen along the ego road where a replan starts: the
+/// arc length of its back and its offset (left positive), their rates,
+/// and its half width across the road.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RoadUser {
+    pub back_s: f32,
+    pub d: f32,
+    pub v_s: f32,
+    pub v_d: f32,
+    pub half_width_m: f32,
+    /// The ego's corridor across the road over the replan: from the
+    /// route's line to the ego's own offset (it steers back).
+    pub corridor: (f32, f32),
+}
+
+/// The room the expert keeps beside a road user it passes.
+const PASSING_ROOM_M: f32 = 0.2;
+
+impl RoadUser {
+    /// As a mover ahead (no faster backwards than standing), `tau` seconds
+    /// on at constant velocity, where it is in the ego's corridor.
+    fn in_the_way(&self, tau: f32) -> Option<Mover> {
+        let d = self.d + self.v_d * tau;
+        let reach = EGO_HALF_EXTENTS.y + self.half_width_m + PASSING_ROOM_M;
+        let (lo, hi) = self.corridor;
+        (d > lo - reach && d < hi + reach).then(|| Mover {
+            // A vehicle's centre, as the followed vehicles are placed.
+            s: self.back_s + self.v_s * tau + VEHICLE_LENGTH_M / 2.0,
+            v: self.v_s.max(0.0),
+            a: 0.0,
+            passing_amber: None,
+        })
+    }
+}
+
 /// What the expert knew of a route when it drove it: enough to plan again
 /// from wherever another driver brought the ego (the labels of data that a
 /// closed-loop driver records, as DAgger asks).
@@ -430,13 +467,15 @@ impl ExpertKnowledge {
     /// The expert's drive from the ego at arc length `s`, speed `v` and
     /// acceleration `a` at time `t0`: its arc length at each of the next
     /// `frames` frames, and its labels at `t0`. The vehicles ahead drive
-    /// their tracks; the lights, crossings and the road are the route's.
+    /// their tracks; the lights, crossings and the road are the route's;
+    /// the `others` are followed (or waited for) while in the ego's way.
     pub fn replan(
         &self,
         t0: f32,
         s: f32,
         v: f32,
         a: f32,
+        others: &[RoadUser],
         frames: usize,
     ) -> (Vec<f32>, ExpertRecord) {
         let view = View {
@@ -451,14 +490,24 @@ impl ExpertKnowledge {
             a,
             passing_amber: None,
         };
-        let labels = record(&view, &ego, &self.vehicles_at(t0), t0);
+        let ahead_at = |t: f32| {
+            let mut movers = self.vehicles_at(t);
+            movers.extend(
+                others
+                    .iter()
+                    .filter_map(|o| o.in_the_way(t - t0))
+                    .map(|m| (usize::MAX, m)),
+            );
+            movers.sort_by(|a, b| b.1.s.total_cmp(&a.1.s));
+            movers
+        };
+        let labels = record(&view, &ego, &ahead_at(t0), t0);
         let dt = FRAME_DT_S / SUBSTEPS as f32;
         let mut path = Vec::with_capacity(frames);
         for frame in 0..frames {
             for step in 0..SUBSTEPS {
                 let t = t0 + (frame * SUBSTEPS + step) as f32 * dt;
-                let leader = self
-                    .vehicles_at(t)
+                let leader = ahead_at(t)
                     .into_iter()
                     .map(|(_, m)| m)
                     .rfind(|m| m.s > ego.s);
@@ -835,7 +884,8 @@ mod tests {
         for k in [40, 150, 260, 400] {
             let t = k as f32 * FRAME_DT_S;
             let a = (v[k] - v[k - 1]) / FRAME_DT_S;
-            let (path, labels) = expert.replan(t, drive.s[k], drive.records[k].speed_mps, a, 20);
+            let (path, labels) =
+                expert.replan(t, drive.s[k], drive.records[k].speed_mps, a, &[], 20);
             assert_eq!(labels.reason, drive.records[k].reason, "frame {k}");
             for (j, s) in path.iter().enumerate() {
                 let own = drive.s[k + 1 + j];
@@ -861,7 +911,7 @@ mod tests {
         let leader = expert.vehicles_at(t).last().unwrap().1;
         let s0 = leader.s - VEHICLE_LENGTH_M / 2.0 - EGO_FRONT_M - 4.0;
         let v0 = leader.v + 4.0;
-        let (path, labels) = expert.replan(t, s0, v0, 0.0, 20);
+        let (path, labels) = expert.replan(t, s0, v0, 0.0, &[], 20);
         assert_eq!(labels.reason, DriveReason::Following);
         let own_speed = (path[9] - path[8]) / FRAME_DT_S;
         assert!(own_speed < v0 - 2.0, "{own_speed} after 1 s from {v0}");
@@ -873,6 +923,56 @@ mod tests {
                 "into the vehicle at {t} s"
             );
         }
+    }
+
+    /// A cyclist in the ego's way is followed; one beside the corridor, or
+    /// leaving it, is passed.
+    #[test]
+    fn replanned_it_follows_a_road_user_in_its_way_and_passes_one_beside_it() {
+        let expert = ExpertKnowledge {
+            profile: straight(1000.0, 12.0),
+            world: ExpertWorld::default(),
+            style: DriverStyle::default(),
+            vehicle_tracks: Vec::new(),
+        };
+        let back_s = 100.0 + EGO_FRONT_M + 12.0;
+        let cyclist = |d: f32, v_d: f32| RoadUser {
+            back_s,
+            d,
+            v_s: 4.0,
+            v_d,
+            half_width_m: 0.3,
+            corridor: (0.0, 0.0),
+        };
+        let replan = |others: &[RoadUser]| expert.replan(0.0, 100.0, 11.0, 0.0, others, 20);
+        let (free, _) = replan(&[]);
+        let (behind, labels) = replan(&[cyclist(-0.8, 0.0)]);
+        assert_eq!(labels.reason, DriveReason::Following);
+        assert!(
+            behind[19] < free[19] - 3.0,
+            "{} against {}",
+            behind[19],
+            free[19]
+        );
+        for (j, s) in behind.iter().enumerate() {
+            let back = back_s + 4.0 * (j + 1) as f32 * FRAME_DT_S;
+            assert!(
+                s + EGO_FRONT_M < back,
+                "into the cyclist at frame {}",
+                j + 1
+            );
+        }
+        let (beside, labels) = replan(&[cyclist(-1.6, 0.0)]);
+        assert_eq!(labels.reason, DriveReason::Free);
+        assert_eq!(beside, free);
+        // Riding out of the way at 1.5 m/s: in it only at first.
+        let (leaving, _) = replan(&[cyclist(-0.8, -1.5)]);
+        assert!(
+            leaving[19] > behind[19] + 0.3,
+            "{} against {}",
+            leaving[19],
+            behind[19]
+        );
     }
 
     /// A car sticking out into the lane: the expert slows before it, creeps
