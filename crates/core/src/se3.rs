@@ -121,6 +121,18 @@ pub fn cam0_pose_from_velo_pose(velo_pose: &Pose, cam0_from_velo: &Pose) -> Pose
     cam0_from_velo * velo_pose * cam0_from_velo.inverse()
 }
 
+/// Cam-0 poses as KITTI's `poses/NN.txt` has them, from a drive's Velodyne
+/// poses: relative to the first frame, `P_i = Tr * (T_0^-1 T_i) * Tr^-1`.
+pub fn cam0_poses_from_first(velo_poses: &[Pose], cam0_from_velo: &Pose) -> Vec<Pose> {
+    let first_inv = velo_poses
+        .first()
+        .map_or_else(Pose::identity, Pose::inverse);
+    velo_poses
+        .iter()
+        .map(|p| cam0_pose_from_velo_pose(&(first_inv * p), cam0_from_velo))
+        .collect()
+}
+
 /// The relative motion `dT_t = T_{t-1}^-1 * T_t` between two poses of one
 /// trajectory, expressed in the frame of `previous`.
 pub fn relative(previous: &Pose, current: &Pose) -> Pose {

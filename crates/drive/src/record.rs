@@ -14,7 +14,7 @@
 use std::path::{Path, PathBuf};
 
 use fusenav_core::nav::HORIZON;
-use fusenav_core::se3::{cam0_pose_from_velo_pose, relative, yaw};
+use fusenav_core::se3::{cam0_poses_from_first, relative, yaw};
 use fusenav_core::Pose;
 use fusenav_kitti::calib::format_sci_digits;
 use fusenav_kitti::sidecar::{
@@ -22,10 +22,11 @@ use fusenav_kitti::sidecar::{
     ExpertPlan, FrameRecord, SequenceInfo,
 };
 use fusenav_kitti::Observation;
-use fusenav_synth::bev::{bev_grid, object_boxes};
+use fusenav_synth::bev::bev_grid;
 use fusenav_synth::expert::{RoadUser, EGO_FRONT_M, FRAME_DT_S};
 use fusenav_synth::geometry::V3;
 use fusenav_synth::trajectory::velo_pose_on_ground;
+use fusenav_synth::writer::SequenceWriter;
 use fusenav_synth::SequenceRenderer;
 
 use crate::policy::{DrivingPolicy, Plan, StepContext};
@@ -38,8 +39,8 @@ pub const RETURN_FRAMES: usize = 30;
 /// A policy that drives while its steps are recorded.
 pub struct Recording<'p> {
     policy: &'p mut dyn DrivingPolicy,
-    /// `<root>/sequences/<id>.partial`, until the route ends.
-    partial: PathBuf,
+    /// Into `<root>/sequences/<id>.partial`, until the route ends.
+    partial: SequenceWriter,
     root: PathBuf,
     id: String,
     poses: Vec<Pose>,
@@ -48,6 +49,10 @@ pub struct Recording<'p> {
 
 fn io_error(path: &Path, e: std::io::Error) -> DriveError {
     DriveError::Policy(format!("{}: {e}", path.display()))
+}
+
+fn kitti_error(e: fusenav_kitti::KittiError) -> DriveError {
+    DriveError::Policy(e.to_string())
 }
 
 impl<'p> Recording<'p> {
@@ -65,7 +70,7 @@ impl<'p> Recording<'p> {
         }
         Ok(Self {
             policy,
-            partial,
+            partial: SequenceWriter { dir: partial },
             root: root.to_path_buf(),
             id: id.to_string(),
             poses: Vec::new(),
@@ -81,19 +86,16 @@ impl<'p> Recording<'p> {
             .ok_or_else(|| DriveError::Policy("recording needs a route the expert drove".into()))?;
         let step = context.step;
         let frame = context.sensors();
-        let write = |result: Result<(), fusenav_kitti::KittiError>| {
-            result.map_err(|e| DriveError::Policy(e.to_string()))
-        };
         if let Observation::Present(image) = &frame.image {
-            let path = self.partial.join("image_2").join(format!("{step:06}.png"));
-            write(fusenav_kitti::image::write_png(&path, image))?;
+            fusenav_kitti::image::write_png(&self.partial.image_path(step), image)
+                .map_err(kitti_error)?;
         }
         if let Observation::Present(scan) = &frame.scan {
-            let path = self.partial.join("velodyne").join(format!("{step:06}.bin"));
-            write(fusenav_kitti::velodyne::write_scan(&path, scan))?;
+            fusenav_kitti::velodyne::write_scan(&self.partial.scan_path(step), scan)
+                .map_err(kitti_error)?;
         }
         let bev = bev_grid(context.scene, &context.pose);
-        write(write_bev(&bev_path(&self.partial, step), &bev))?;
+        write_bev(&bev_path(&self.partial.dir, step), &bev).map_err(kitti_error)?;
 
         let (path_s, mut labels) = knowledge.replan(
             context.time_s,
@@ -107,18 +109,9 @@ impl<'p> Recording<'p> {
             path: expert_path(world, &context.pose, &path_s, context.route_d),
             goal: context.goal,
         });
-        let scenario = world.sequence.scenario_at(step);
-        let (objects, dynamic_nearby) = object_boxes(context.scene, &context.pose);
         self.records.push(FrameRecord {
-            index: step,
-            light: scenario.light,
-            weather: scenario.weather,
-            severity: scenario.severity,
-            traffic: scenario.traffic,
-            dynamic_nearby,
-            objects,
             expert: Some(labels),
-            swerving: false,
+            ..world.scene_record(step, &context.pose, context.scene)
         });
         self.poses.push(context.pose);
         Ok(())
@@ -142,9 +135,9 @@ impl<'p> Recording<'p> {
             .min(self.records.len());
         for step in cut..self.records.len() {
             for path in [
-                self.partial.join("image_2").join(format!("{step:06}.png")),
-                self.partial.join("velodyne").join(format!("{step:06}.bin")),
-                bev_path(&self.partial, step),
+                self.partial.image_path(step),
+                self.partial.scan_path(step),
+                bev_path(&self.partial.dir, step),
             ] {
                 if path.exists() {
                     std::fs::remove_file(&path).map_err(|e| io_error(&path, e))?;
@@ -154,7 +147,7 @@ impl<'p> Recording<'p> {
         let write = |path: &Path, bytes: &[u8]| {
             fusenav_core::atomic::write(path, bytes).map_err(|e| io_error(path, e))
         };
-        let dir = &self.partial;
+        let dir = &self.partial.dir;
         write(
             &dir.join("calib.txt"),
             world.calibration.to_odometry_text().as_bytes(),
@@ -163,9 +156,8 @@ impl<'p> Recording<'p> {
             .map(|k| format_sci_digits(k as f64 * f64::from(FRAME_DT_S), 6) + "\n")
             .collect();
         write(&dir.join("times.txt"), times.as_bytes())?;
-        let kitti = |r: fusenav_kitti::Result<()>| r.map_err(|e| DriveError::Policy(e.to_string()));
-        kitti(write_frames(&frames_path(dir), &self.records[..cut]))?;
-        kitti(write_sequence_info(
+        write_frames(&frames_path(dir), &self.records[..cut]).map_err(kitti_error)?;
+        write_sequence_info(
             &sequence_info_path(dir),
             &SequenceInfo {
                 generator: "fusenav-drive".into(),
@@ -179,23 +171,16 @@ impl<'p> Recording<'p> {
                     "source": world.source_description(),
                 }),
             },
-        ))?;
+        )
+        .map_err(kitti_error)?;
         let finished = self.root.join("sequences").join(&self.id);
         if finished.exists() {
             std::fs::remove_dir_all(&finished).map_err(|e| io_error(&finished, e))?;
         }
         std::fs::rename(dir, &finished).map_err(|e| io_error(&finished, e))?;
-        let cam0_from_velo = world.calibration.cam0_from_velo();
-        let first = self
-            .poses
-            .first()
-            .map_or_else(Pose::identity, Pose::inverse);
-        let cam0: Vec<Pose> = self.poses[..cut]
-            .iter()
-            .map(|p| cam0_pose_from_velo_pose(&(first * p), &cam0_from_velo))
-            .collect();
+        let cam0 = cam0_poses_from_first(&self.poses[..cut], &world.calibration.cam0_from_velo());
         let poses = self.root.join("poses").join(format!("{}.txt", self.id));
-        kitti(fusenav_kitti::poses::write_poses(&poses, &cam0))?;
+        fusenav_kitti::poses::write_poses(&poses, &cam0).map_err(kitti_error)?;
         Ok(cut)
     }
 }

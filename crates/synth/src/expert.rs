@@ -783,27 +783,7 @@ mod tests {
     #[test]
     fn vehicles_queue_at_a_red_light_and_the_ego_follows() {
         let style = DriverStyle::default();
-        let profile = straight(1500.0, 13.0);
-        let world = ExpertWorld {
-            lights: vec![TrafficLight {
-                s: 300.0,
-                cycle: LightCycle {
-                    green_s: 30.0,
-                    amber_s: 3.0,
-                    red_s: 25.0,
-                    offset_s: 20.0,
-                },
-            }],
-            vehicles: (0..3)
-                .map(|k| Vehicle {
-                    enter_t: k as f32 * 2.0,
-                    enter_ahead_m: 60.0,
-                    speed_factor: 0.9,
-                    exit_s: 1400.0,
-                })
-                .collect(),
-            ..ExpertWorld::default()
-        };
+        let (profile, world) = (straight(1500.0, 13.0), queue_world());
         let drive = drive(&profile, &world, &style, 0.0, true, 600);
         // The vehicles never overlap each other or the ego.
         for frame in 0..600 {
@@ -837,6 +817,8 @@ mod tests {
         assert!(stopped.iter().all(|(_, &s)| s + EGO_FRONT_M < 300.0));
     }
 
+    /// A red light at 300 m, red from 13 s to 38 s, and three vehicles
+    /// entering 60 m ahead of the ego, 2 s apart.
     fn queue_world() -> ExpertWorld {
         ExpertWorld {
             lights: vec![TrafficLight {

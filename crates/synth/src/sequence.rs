@@ -230,8 +230,19 @@ impl<'c> SequenceRenderer<'c> {
 
     /// The sidecar record of a frame (cheap: no rendering).
     pub fn record(&self, index: usize, scene: &FrameScene) -> FrameRecord {
+        FrameRecord {
+            expert: self.expert.as_ref().map(|records| records[index].clone()),
+            swerving: self.swerving(index),
+            ..self.scene_record(index, self.pose(index), scene)
+        }
+    }
+
+    /// The scenario and the objects of frame `index` seen from `pose` (a
+    /// closed-loop driver's own, say): a sidecar record without the
+    /// expert's labels.
+    pub fn scene_record(&self, index: usize, pose: &Pose, scene: &FrameScene) -> FrameRecord {
         let scenario = self.sequence.scenario_at(index);
-        let (objects, dynamic_nearby) = object_boxes(scene, self.pose(index));
+        let (objects, dynamic_nearby) = object_boxes(scene, pose);
         FrameRecord {
             index,
             light: scenario.light,
@@ -240,8 +251,8 @@ impl<'c> SequenceRenderer<'c> {
             traffic: scenario.traffic,
             dynamic_nearby,
             objects,
-            expert: self.expert.as_ref().map(|records| records[index].clone()),
-            swerving: self.swerving(index),
+            expert: None,
+            swerving: false,
         }
     }
 

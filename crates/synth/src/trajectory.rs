@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use fusenav_core::se3::{cam0_pose_from_velo_pose, velo_pose_from_cam0_pose};
+use fusenav_core::se3::{cam0_poses_from_first, velo_pose_from_cam0_pose};
 use fusenav_core::Pose;
 use fusenav_kitti::poses::read_poses;
 use fusenav_kitti::times::{read_times, TimeCheck};
@@ -199,14 +199,9 @@ impl Trajectory {
         self.velo_poses.is_empty()
     }
 
-    /// Cam-0 poses as KITTI's `poses/NN.txt` has them: relative to the first
-    /// frame, `P_i = Tr * (T_0^-1 T_i) * Tr^-1`.
+    /// Cam-0 poses as KITTI's `poses/NN.txt` has them ([`cam0_poses_from_first`]).
     pub fn cam0_poses(&self, cam0_from_velo: &Pose) -> Vec<Pose> {
-        let first_inv = self.velo_poses[0].inverse();
-        self.velo_poses
-            .iter()
-            .map(|p| cam0_pose_from_velo_pose(&(first_inv * p), cam0_from_velo))
-            .collect()
+        cam0_poses_from_first(&self.velo_poses, cam0_from_velo)
     }
 }
 
