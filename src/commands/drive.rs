@@ -227,9 +227,11 @@ pub fn report(summaries: &[Summary], routes: &[RouteResult]) -> String {
          Driving score = route completion x the product of the infractions' penalties \
          (pedestrian 0.50, vehicle 0.60, static 0.65, red light 0.70), averaged over routes. \
          A network standing 20 s with the way ahead clear in its scan is made to creep (as \
-         TransFuser's agent is): `creeping` is the time it did.\n\n\
-         | policy | routes | driving score | completion (%) | penalty | km | collisions / km | red lights / km | creeping (s) | steps/s |\n\
-         |---|---|---|---|---|---|---|---|---|---|\n",
+         TransFuser's agent is): `creeping` is the time it did. `time / expert` is the route's \
+         time against the expert's (the median over routes): the score does not charge a slow \
+         drive below the time limit.\n\n\
+         | policy | routes | driving score | completion (%) | penalty | km | collisions / km | red lights / km | creeping (s) | time / expert | steps/s |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for s in summaries {
         let per_km = |names: &[&str]| -> f64 {
@@ -241,7 +243,7 @@ pub fn report(summaries: &[Summary], routes: &[RouteResult]) -> String {
         };
         let _ = writeln!(
             md,
-            "| {} | {} | {:.1} | {:.1} | {:.3} | {:.2} | {:.2} | {:.2} | {:.1} | {:.1} |",
+            "| {} | {} | {:.1} | {:.1} | {:.3} | {:.2} | {:.2} | {:.2} | {:.1} | {:.2} | {:.1} |",
             s.policy,
             s.routes,
             s.driving_score,
@@ -255,16 +257,17 @@ pub fn report(summaries: &[Summary], routes: &[RouteResult]) -> String {
             ]),
             per_km(&["red_light"]),
             s.creep_s,
+            s.time_ratio,
             s.steps_per_s
         );
     }
     md.push_str(
-        "\n## Routes\n\n| policy | route | length (m) | completion (%) | penalty | driving score | end | infractions | creeping (s) |\n|---|---|---|---|---|---|---|---|---|\n",
+        "\n## Routes\n\n| policy | route | length (m) | completion (%) | penalty | driving score | end | infractions | creeping (s) | time / expert |\n|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in routes {
         let _ = writeln!(
             md,
-            "| {} | {} | {:.0} | {:.1} | {:.2} | {:.1} | {:?} | {} | {:.1} |",
+            "| {} | {} | {:.0} | {:.1} | {:.2} | {:.1} | {:?} | {} | {:.1} | {:.2} |",
             r.policy,
             r.route,
             r.length_m,
@@ -273,7 +276,8 @@ pub fn report(summaries: &[Summary], routes: &[RouteResult]) -> String {
             r.driving_score,
             r.end,
             events_text(r).trim(),
-            r.creep_s
+            r.creep_s,
+            r.time_ratio
         );
     }
     md

@@ -106,6 +106,10 @@ pub struct RouteResult {
     /// Seconds the policy was made to creep ([`creep`]).
     pub creep_s: f32,
     pub steps: usize,
+    /// The route's time against the expert's to the same end: above 1 a
+    /// slower drive (the leaderboard's score does not charge it below the
+    /// time limit).
+    pub time_ratio: f32,
     /// Wall-clock seconds the route took to drive.
     pub seconds: f64,
     #[serde(skip)]
@@ -205,6 +209,11 @@ pub fn drive(
         .as_ref()
         .map_or(&[][..], |k| &k.world.lights[..]);
     let expert_duration = ego_s.len() as f32 * FRAME_DT_S;
+    let expert_steps_to_end = ego_s
+        .iter()
+        .position(|&s| s >= end_s - END_TOLERANCE_M)
+        .unwrap_or(ego_s.len())
+        .max(1);
     let time_limit = options.time_limit_s.unwrap_or(2.0 * expert_duration + 20.0);
     let (p0, yaw0) = road.sample(start_s);
     let mut car = Bicycle::new(p0.x, p0.y, yaw0, (ego_s[1] - ego_s[0]) / FRAME_DT_S);
@@ -375,10 +384,24 @@ pub fn drive(
         off_road_m,
         creep_s: records.iter().filter(|r| r.creeping).count() as f32 * FRAME_DT_S,
         steps: step,
+        time_ratio: step as f32 / expert_steps_to_end as f32,
         seconds: started.elapsed().as_secs_f64(),
         records,
         poses,
     })
+}
+
+fn median(mut values: Vec<f64>) -> f64 {
+    if values.is_empty() {
+        return 0.0;
+    }
+    values.sort_by(f64::total_cmp);
+    let mid = values.len() / 2;
+    if values.len() % 2 == 1 {
+        values[mid]
+    } else {
+        (values[mid - 1] + values[mid]) / 2.0
+    }
 }
 
 /// Scores over routes, as the leaderboard reports them.
@@ -394,6 +417,8 @@ pub struct Summary {
     pub per_km: Vec<(String, f64)>,
     /// Seconds of creeping over all routes.
     pub creep_s: f64,
+    /// The median over routes of [`RouteResult::time_ratio`].
+    pub time_ratio: f64,
     pub steps_per_s: f64,
 }
 
@@ -425,6 +450,7 @@ pub fn summarise(results: &[RouteResult]) -> Summary {
         km,
         per_km,
         creep_s: results.iter().map(|r| f64::from(r.creep_s)).sum(),
+        time_ratio: median(results.iter().map(|r| f64::from(r.time_ratio)).collect()),
         steps_per_s: steps as f64 / seconds.max(1e-9),
     }
 }

@@ -61,6 +61,13 @@ fn the_expert_drives_its_routes_cleanly_and_constant_velocity_does_not() {
             .map(|s| s.route_d.abs())
             .fold(0.0, f32::max);
         assert!(worst < 0.3, "{}: {worst} m off the lane's centre", r.route);
+        // Its own drive takes its own time.
+        assert!(
+            (r.time_ratio - 1.0).abs() < 0.05,
+            "{}: {}",
+            r.route,
+            r.time_ratio
+        );
     }
     let again = drive(&worlds[0], &mut Expert, DriveOptions::default()).unwrap();
     assert_eq!(again.records.len(), expert[0].records.len());
