@@ -229,9 +229,10 @@ pub fn report(summaries: &[Summary], routes: &[RouteResult]) -> String {
          A network standing 20 s with the way ahead clear in its scan is made to creep (as \
          TransFuser's agent is): `creeping` is the time it did. `time / expert` is the route's \
          time against the expert's (the median over routes): the score does not charge a slow \
-         drive below the time limit.\n\n\
-         | policy | routes | driving score | completion (%) | penalty | km | collisions / km | red lights / km | creeping (s) | time / expert | steps/s |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|\n",
+         drive below the time limit. `offset` is the ego's distance from the route's line \
+         (lane keeping), mean over the steps the policy drove.\n\n\
+         | policy | routes | driving score | completion (%) | penalty | km | collisions / km | red lights / km | creeping (s) | time / expert | offset (m) | steps/s |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for s in summaries {
         let per_km = |names: &[&str]| -> f64 {
@@ -243,7 +244,7 @@ pub fn report(summaries: &[Summary], routes: &[RouteResult]) -> String {
         };
         let _ = writeln!(
             md,
-            "| {} | {} | {:.1} | {:.1} | {:.3} | {:.2} | {:.2} | {:.2} | {:.1} | {:.2} | {:.1} |",
+            "| {} | {} | {:.1} | {:.1} | {:.3} | {:.2} | {:.2} | {:.2} | {:.1} | {:.2} | {:.2} | {:.1} |",
             s.policy,
             s.routes,
             s.driving_score,
@@ -258,16 +259,17 @@ pub fn report(summaries: &[Summary], routes: &[RouteResult]) -> String {
             per_km(&["red_light"]),
             s.creep_s,
             s.time_ratio,
+            s.mean_offset_m,
             s.steps_per_s
         );
     }
     md.push_str(
-        "\n## Routes\n\n| policy | route | length (m) | completion (%) | penalty | driving score | end | infractions | creeping (s) | time / expert |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "\n## Routes\n\n| policy | route | length (m) | completion (%) | penalty | driving score | end | infractions | creeping (s) | time / expert | offset mean / max (m) |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in routes {
         let _ = writeln!(
             md,
-            "| {} | {} | {:.0} | {:.1} | {:.2} | {:.1} | {:?} | {} | {:.1} | {:.2} |",
+            "| {} | {} | {:.0} | {:.1} | {:.2} | {:.1} | {:?} | {} | {:.1} | {:.2} | {:.2} / {:.1} |",
             r.policy,
             r.route,
             r.length_m,
@@ -277,8 +279,28 @@ pub fn report(summaries: &[Summary], routes: &[RouteResult]) -> String {
             r.end,
             events_text(r).trim(),
             r.creep_s,
-            r.time_ratio
+            r.time_ratio,
+            r.mean_offset_m,
+            r.max_offset_m
         );
+    }
+    let collisions: Vec<_> = routes
+        .iter()
+        .flat_map(|r| r.events.iter().map(move |e| (r, e)))
+        .filter_map(|(r, e)| e.contact.map(|c| (r, e, c)))
+        .collect();
+    if !collisions.is_empty() {
+        md.push_str(
+            "\n## Collisions\n\nThe other party's centre in the ego's frame at the first contact \
+             (x forward, y left).\n\n| policy | route | step | route (m) | with | x (m) | y (m) |\n|---|---|---|---|---|---|---|\n",
+        );
+        for (r, e, c) in collisions {
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {:.0} | {} | {:.1} | {:.1} |",
+                r.policy, r.route, e.step, e.route_m, c.class, c.at[0], c.at[1]
+            );
+        }
     }
     md
 }

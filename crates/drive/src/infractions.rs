@@ -82,6 +82,18 @@ pub struct Event {
     pub route_m: f32,
     /// The object hit, for collisions.
     pub object: Option<u32>,
+    /// What was hit and where, for collisions.
+    pub contact: Option<Contact>,
+}
+
+/// A collision's other party at the first contact.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Contact {
+    /// `car`, `cyclist`, `pedestrian`, or `static` (parked cars).
+    pub class: &'static str,
+    /// Its centre in the ego's frame (x forward, y left), metres: ahead,
+    /// beside or behind, and on which side.
+    pub at: [f32; 2],
 }
 
 /// The product of the events' penalties.

@@ -35,7 +35,7 @@ use fusenav_synth::SequenceRenderer;
 use serde::Serialize;
 
 use controller::{Controller, PlanReading};
-use infractions::{penalty, Event, Infraction};
+use infractions::{penalty, Contact, Event, Infraction};
 use policy::{DrivingPolicy, Expert, Plan, StepContext};
 use vehicle::{Bicycle, Controls};
 
@@ -105,6 +105,10 @@ pub struct RouteResult {
     pub off_road_m: f32,
     /// Seconds the policy was made to creep ([`creep`]).
     pub creep_s: f32,
+    /// The mean and the largest distance of the ego's centre from the
+    /// route's line over the steps the policy drove: lane keeping.
+    pub mean_offset_m: f32,
+    pub max_offset_m: f32,
     pub steps: usize,
     /// The route's time against the expert's to the same end: above 1 a
     /// slower drive (the leaderboard's score does not charge it below the
@@ -151,9 +155,14 @@ fn project(road: &Road, x: f32, y: f32, near_s: f32) -> (f32, f32) {
 /// A collision counts against the ego unless the other one drove into it
 /// from behind (the agents do not react to the ego; see the crate's docs).
 pub fn collision_is_ours(ego: &UprightBox, other: &UprightBox) -> bool {
+    in_ego_frame(ego, other)[0] > -ego.half.x
+}
+
+/// `other`'s centre in `ego`'s frame (x forward, y left).
+fn in_ego_frame(ego: &UprightBox, other: &UprightBox) -> [f32; 2] {
     let (c, s) = (ego.yaw.cos(), ego.yaw.sin());
-    let along = (other.center.x - ego.center.x) * c + (other.center.y - ego.center.y) * s;
-    along > -ego.half.x
+    let (dx, dy) = (other.center.x - ego.center.x, other.center.y - ego.center.y);
+    [dx * c + dy * s, dy * c - dx * s]
 }
 
 /// The steps the expert drives before the policy takes over: the policy
@@ -240,30 +249,33 @@ pub fn drive(
             slope,
         );
         let scene = FrameScene::at(&world.world, time_s);
-        let event = move |kind, object| Event {
+        let event = move |kind, contact: Option<(u32, Contact)>| Event {
             kind,
             step,
             time_s,
             route_m: s - start_s,
-            object,
+            object: contact.map(|(id, _)| id),
+            contact: contact.map(|(_, c)| c),
         };
         // Collisions: a new contact with an object is one event.
         let ego = ego_box(&pose);
         let mut now_touching = HashSet::new();
-        for (other, kind) in parked
+        for (other, kind, class) in parked
             .iter()
-            .map(|b| (*b, Infraction::CollisionStatic))
-            .chain(
-                scene
-                    .agents
-                    .iter()
-                    .map(|a| (UprightBox::agent(a), Infraction::collision_with(a.class))),
-            )
+            .map(|b| (*b, Infraction::CollisionStatic, "static"))
+            .chain(scene.agents.iter().map(|a| {
+                (
+                    UprightBox::agent(a),
+                    Infraction::collision_with(a.class),
+                    a.class.name(),
+                )
+            }))
         {
             if ego.overlaps(&other) && collision_is_ours(&ego, &other) {
                 now_touching.insert(other.id);
                 if !touching.contains(&other.id) {
-                    events.push(event(kind, Some(other.id)));
+                    let at = in_ego_frame(&ego, &other);
+                    events.push(event(kind, Some((other.id, Contact { class, at }))));
                 }
             }
         }
@@ -371,6 +383,11 @@ pub fn drive(
     };
     let completion = (100.0 * f64::from(covered / length.max(1e-3))).clamp(0.0, 100.0);
     let penalty = penalty(&events);
+    let offsets: Vec<f32> = records
+        .iter()
+        .skip(options.takeover_steps)
+        .map(|r| r.route_d.abs())
+        .collect();
     Ok(RouteResult {
         route: route_name,
         policy: policy.name(),
@@ -383,6 +400,8 @@ pub fn drive(
         events,
         off_road_m,
         creep_s: records.iter().filter(|r| r.creeping).count() as f32 * FRAME_DT_S,
+        mean_offset_m: offsets.iter().sum::<f32>() / offsets.len().max(1) as f32,
+        max_offset_m: offsets.iter().copied().fold(0.0, f32::max),
         steps: step,
         time_ratio: step as f32 / expert_steps_to_end as f32,
         seconds: started.elapsed().as_secs_f64(),
@@ -419,6 +438,8 @@ pub struct Summary {
     pub creep_s: f64,
     /// The median over routes of [`RouteResult::time_ratio`].
     pub time_ratio: f64,
+    /// The mean over routes of [`RouteResult::mean_offset_m`].
+    pub mean_offset_m: f64,
     pub steps_per_s: f64,
 }
 
@@ -451,6 +472,7 @@ pub fn summarise(results: &[RouteResult]) -> Summary {
         per_km,
         creep_s: results.iter().map(|r| f64::from(r.creep_s)).sum(),
         time_ratio: median(results.iter().map(|r| f64::from(r.time_ratio)).collect()),
+        mean_offset_m: mean(&|r| f64::from(r.mean_offset_m)),
         steps_per_s: steps as f64 / seconds.max(1e-9),
     }
 }

@@ -55,12 +55,12 @@ fn the_expert_drives_its_routes_cleanly_and_constant_velocity_does_not() {
         assert_eq!(r.driving_score, 100.0);
         assert!(r.length_m > 30.0, "{} m", r.length_m);
         // It keeps to its lane through the controller.
-        let worst = r
-            .records
-            .iter()
-            .map(|s| s.route_d.abs())
-            .fold(0.0, f32::max);
-        assert!(worst < 0.3, "{}: {worst} m off the lane's centre", r.route);
+        assert!(
+            r.max_offset_m < 0.3 && r.mean_offset_m <= r.max_offset_m,
+            "{}: {} m off the lane's centre",
+            r.route,
+            r.max_offset_m
+        );
         // Its own drive takes its own time.
         assert!(
             (r.time_ratio - 1.0).abs() < 0.05,
@@ -94,6 +94,24 @@ fn the_expert_drives_its_routes_cleanly_and_constant_velocity_does_not() {
         e.driving_score
     );
     assert_eq!(e.per_km.len(), Infraction::ALL.len());
+    assert!(
+        c.mean_offset_m > e.mean_offset_m,
+        "cv {} m vs expert {} m off the route",
+        c.mean_offset_m,
+        e.mean_offset_m
+    );
+    // A collision says what was hit and where: touching the ego's box.
+    for event in cv.iter().flat_map(|r| &r.events) {
+        assert_eq!(
+            event.kind.is_collision(),
+            event.contact.is_some(),
+            "{event:?}"
+        );
+        if let Some(contact) = event.contact {
+            let [x, y] = contact.at;
+            assert!(x.abs() < 6.0 && y.abs() < 4.0, "{event:?}");
+        }
+    }
     // A step's picture: the camera and the bird's-eye view side by side,
     // a red border where an infraction happened and none where not.
     let red = image::Rgb([255, 30, 30]);

@@ -77,6 +77,17 @@ pub enum ObjectClass {
     Pedestrian,
 }
 
+impl ObjectClass {
+    /// The name the sidecar files write.
+    pub fn name(self) -> &'static str {
+        match self {
+            ObjectClass::Car => "car",
+            ObjectClass::Cyclist => "cyclist",
+            ObjectClass::Pedestrian => "pedestrian",
+        }
+    }
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ObjectBox {
@@ -426,6 +437,18 @@ pub fn parse_bev(path: &Path, bytes: &[u8]) -> Result<BevGrid> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_class_is_named_as_the_sidecar_writes_it() {
+        for class in [
+            ObjectClass::Car,
+            ObjectClass::Cyclist,
+            ObjectClass::Pedestrian,
+        ] {
+            let written = serde_json::to_string(&class).unwrap();
+            assert_eq!(written, format!("\"{}\"", class.name()));
+        }
+    }
 
     fn record(index: usize) -> FrameRecord {
         FrameRecord {
