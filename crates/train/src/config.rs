@@ -114,6 +114,10 @@ pub struct Recipe {
     pub workers: usize,
     /// A wall-clock budget: no new epoch starts after it.
     pub time_budget_minutes: Option<f64>,
+    /// Shuffle blocks of this many consecutive samples, some at a time
+    /// (1: a plain shuffle): a dataset larger than the page cache is then
+    /// read from disk about once an epoch rather than a dozen times.
+    pub shuffle_block: usize,
     /// Use at most this many training / validation samples (quick runs).
     pub max_train_samples: Option<usize>,
     pub max_val_samples: Option<usize>,
@@ -133,6 +137,7 @@ impl Default for Recipe {
             seed: 2024,
             workers: 2,
             time_budget_minutes: None,
+            shuffle_block: 1,
             max_train_samples: None,
             max_val_samples: None,
         }
@@ -144,6 +149,14 @@ impl Default for Recipe {
 pub struct LossWeights {
     /// L1 on the waypoints, metres.
     pub waypoints: f32,
+    /// The weight of the lateral (y) coordinate in that L1, the forward
+    /// one's being 1: a plan off the lane by a little meets the cyclist
+    /// beside it, one off by as much along the road does not.
+    pub waypoints_lateral: f32,
+    /// How much more a sample's waypoint L1 weighs per m/s of speed change
+    /// its plan asks for (up to 3 m/s): the starts and stops that a model
+    /// copying its present speed misses (0: every sample alike).
+    pub waypoints_speed_change: f32,
     /// Cross-entropy on the command.
     pub command: f32,
     /// L1 on the relative pose's translation (m) and rotation (rad).
@@ -162,6 +175,8 @@ impl Default for LossWeights {
     fn default() -> Self {
         Self {
             waypoints: 1.0,
+            waypoints_lateral: 1.0,
+            waypoints_speed_change: 0.0,
             command: 0.5,
             pose_translation: 2.0,
             pose_rotation: 20.0,

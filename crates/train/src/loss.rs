@@ -5,6 +5,7 @@
 
 use burn::nn::loss::CrossEntropyLossConfig;
 use burn::prelude::*;
+use fusenav_core::nav::WAYPOINT_STRIDE;
 use fusenav_model::NavOutput;
 
 use crate::batch::TargetTensors;
@@ -29,9 +30,12 @@ pub struct Losses {
 
 pub fn losses(output: &NavOutput, targets: &TargetTensors, weights: &LossWeights) -> Losses {
     let device = output.waypoints.device();
-    let waypoints = (output.waypoints.clone() - targets.waypoints.clone())
-        .abs()
-        .mean();
+    let (waypoints, weighted_waypoints) = waypoint_l1(
+        output.waypoints.clone(),
+        targets,
+        weights.waypoints_lateral,
+        weights.waypoints_speed_change,
+    );
     let command = CrossEntropyLossConfig::new()
         .init(&device)
         .forward(output.command_logits.clone(), targets.command.clone());
@@ -60,7 +64,7 @@ pub fn losses(output: &NavOutput, targets: &TargetTensors, weights: &LossWeights
             .abs()
             .mean(),
     };
-    let total = waypoints.clone() * weights.waypoints
+    let total = weighted_waypoints * weights.waypoints
         + command.clone() * weights.command
         + translation.clone() * weights.pose_translation
         + rotation.clone() * weights.pose_rotation
@@ -70,6 +74,65 @@ pub fn losses(output: &NavOutput, targets: &TargetTensors, weights: &LossWeights
         total,
         parts: [waypoints, command, translation, rotation, bev, reliability],
     }
+}
+
+/// The speed change above which a sample weighs no more.
+const MAX_SPEED_CHANGE_M_S: f32 = 3.0;
+/// The frame period, and the time to the fourth waypoint (over which
+/// the controller reads the planned speed).
+const FRAME_S: f32 = 0.1;
+const PLAN_SPEED_S: f32 = (4 * WAYPOINT_STRIDE) as f32 * FRAME_S;
+
+/// The plain L1 on the waypoints (the reported part, comparable across
+/// recipes) and the one the total takes. That one weighs the lateral
+/// coordinate by `lateral` (a closed-loop driver's lateral errors become
+/// collisions), and each sample by 1 + `speed_change` x the change of
+/// speed its plan asks for (m/s, up to [`MAX_SPEED_CHANGE_M_S`]) against
+/// the frame's own motion: the frames where the expert starts or stops are
+/// few, and a model that copies its present speed misses only them (the
+/// inertia of imitation, after keyframe-focused imitation, Wen et al. 2021).
+///
+/// # Shapes
+/// `predicted [B, 10, 2]` -> `([1], [1])`
+fn waypoint_l1(
+    predicted: Tensor<3>,
+    targets: &TargetTensors,
+    lateral: f32,
+    speed_change: f32,
+) -> (Tensor<1>, Tensor<1>) {
+    let device = predicted.device();
+    let [b, _, _] = predicted.dims();
+    let error = (predicted - targets.waypoints.clone()).abs();
+    let axis_weights = Tensor::<1>::from_floats([1.0, lateral], &device).reshape([1, 1, 2]);
+    let per_sample = (error.clone() * axis_weights)
+        .mean_dim(2)
+        .mean_dim(1)
+        .reshape([b]);
+    let speed_now = targets
+        .relative_pose
+        .clone()
+        .slice([0..b, 0..3])
+        .powf_scalar(2.0)
+        .sum_dim(1)
+        .sqrt()
+        .reshape([b])
+        / FRAME_S;
+    let speed_planned = targets
+        .waypoints
+        .clone()
+        .slice([0..b, 3..4, 0..2])
+        .powf_scalar(2.0)
+        .sum_dim(2)
+        .sqrt()
+        .reshape([b])
+        / PLAN_SPEED_S;
+    let sample_weights = (speed_planned - speed_now)
+        .abs()
+        .clamp_max(MAX_SPEED_CHANGE_M_S)
+        * speed_change
+        + 1.0;
+    let weighted = (per_sample * sample_weights.clone()).sum() / sample_weights.sum();
+    (error.mean(), weighted)
 }
 
 /// The Bernoulli KL divergence of the scores from the known health, on the
@@ -102,9 +165,56 @@ pub fn scalar(t: Tensor<1>) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::batch::TargetData;
 
     fn values(t: Tensor<2>) -> Vec<f32> {
         t.into_data().convert::<f32>().try_to_vec::<f32>().unwrap()
+    }
+
+    /// A target at a steady `speed` (m/s) whose plan drives `plan_speed`.
+    fn target(speed: f32, plan_speed: f32) -> TargetData {
+        let step = plan_speed * PLAN_SPEED_S / 4.0;
+        TargetData {
+            waypoints: std::array::from_fn(|k| [step * (k + 1) as f32, 0.0]),
+            command: 0,
+            relative_pose: [speed * FRAME_S, 0.0, 0.0, 0.0, 0.0, 0.0],
+            bev: vec![0],
+            health: [1.0, 1.0],
+        }
+    }
+
+    #[test]
+    fn the_waypoint_loss_weighs_lateral_errors_and_speed_changes() {
+        let device = Device::default();
+        // Sample 0 cruises at 5 m/s; sample 1 stands where its plan asks
+        // for 2 m/s (a start at green). Each prediction is off by 1 m forward
+        // at every waypoint, sample 0's also by 2 m to the left.
+        let targets = TargetTensors::new(&[target(5.0, 5.0), target(0.0, 2.0)], &device);
+        let mut offsets = vec![0.0f32; 40];
+        for k in 0..10 {
+            offsets[2 * k] = 1.0;
+            offsets[2 * k + 1] = 2.0;
+            offsets[20 + 2 * k] = 1.0;
+        }
+        let predicted = targets.waypoints.clone()
+            + Tensor::<3>::from_data(TensorData::new(offsets, [2, 10, 2]), &device);
+        let loss = |lateral, speed_change| {
+            let (plain, weighted) = waypoint_l1(predicted.clone(), &targets, lateral, speed_change);
+            (scalar(plain), scalar(weighted))
+        };
+        // Per element: (1 + 2 + 1 + 0) / 4.
+        let (plain, weighted) = loss(1.0, 0.0);
+        assert!((plain - 1.0).abs() < 1e-5 && (weighted - plain).abs() < 1e-5);
+        // Lateral x3: sample 0 (1 + 6) / 2, sample 1 1 / 2; the plain part unchanged.
+        let (plain, weighted) = loss(3.0, 0.0);
+        assert!((plain - 1.0).abs() < 1e-5);
+        assert!((weighted - (3.5 + 0.5) / 2.0).abs() < 1e-5, "{weighted}");
+        // Speed change 0.5 per m/s: sample 1 (2 m/s asked from rest) weighs 2.
+        let (_, weighted) = loss(1.0, 0.5);
+        assert!(
+            (weighted - (1.5 + 2.0 * 0.5) / 3.0).abs() < 1e-5,
+            "{weighted}"
+        );
     }
 
     #[test]

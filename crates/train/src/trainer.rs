@@ -81,12 +81,46 @@ pub struct TrainReport {
     pub parameters: usize,
 }
 
-/// The sample order of an epoch: a shuffle seeded by the run seed and the epoch.
-fn epoch_order(samples: usize, limit: Option<usize>, seed: u64, epoch: usize) -> Vec<usize> {
-    let mut order: Vec<usize> = (0..samples).collect();
-    order.shuffle(&mut rand_chacha::ChaCha8Rng::seed_from_u64(
+/// Shuffled blocks are taken this many at a time, their samples shuffled
+/// together: a batch draws from that many stretches of driving.
+const BLOCKS_IN_FLIGHT: usize = 32;
+
+/// The sample order of an epoch: a shuffle seeded by the run seed and the
+/// epoch. With `block` > 1 the samples (in sequence and frame order) are
+/// cut into blocks of that many, the blocks shuffled, and each run of
+/// [`BLOCKS_IN_FLIGHT`] blocks shuffled together: the frames that the
+/// neighbouring samples of a block share (each is in a dozen windows) are
+/// read while still in the page cache, where a plain shuffle reads every
+/// frame a dozen times from disk once the dataset outgrows the memory.
+fn epoch_order(
+    samples: usize,
+    limit: Option<usize>,
+    seed: u64,
+    epoch: usize,
+    block: usize,
+) -> Vec<usize> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(
         seed ^ (epoch as u64 + 1).wrapping_mul(0x2545_F491_4F6C_DD1D),
-    ));
+    );
+    let mut order: Vec<usize> = if block <= 1 {
+        let mut order: Vec<usize> = (0..samples).collect();
+        order.shuffle(&mut rng);
+        order
+    } else {
+        let mut blocks: Vec<usize> = (0..samples.div_ceil(block)).collect();
+        blocks.shuffle(&mut rng);
+        blocks
+            .chunks(BLOCKS_IN_FLIGHT)
+            .flat_map(|group| {
+                let mut indices: Vec<usize> = group
+                    .iter()
+                    .flat_map(|&b| b * block..((b + 1) * block).min(samples))
+                    .collect();
+                indices.shuffle(&mut rng);
+                indices
+            })
+            .collect()
+    };
     order.truncate(limit.unwrap_or(samples).min(samples));
     order
 }
@@ -283,6 +317,7 @@ impl Run<'_> {
             recipe.max_train_samples,
             recipe.seed,
             epoch,
+            recipe.shuffle_block,
         );
         let (set, augment_config, seed) =
             (train_set.clone(), self.config.augment.clone(), recipe.seed);
@@ -457,5 +492,48 @@ impl Run<'_> {
             data_wait_share: totals.waited_secs / train_secs,
             seconds: epoch_started.elapsed().as_secs_f64(),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_block_shuffle_is_a_permutation_that_draws_from_few_stretches_at_a_time() {
+        let (samples, block) = (10_000, 16);
+        let plain = epoch_order(samples, None, 7, 0, 1);
+        let blocked = epoch_order(samples, None, 7, 0, block);
+        for order in [&plain, &blocked] {
+            let mut sorted = order.to_vec();
+            sorted.sort_unstable();
+            assert_eq!(sorted, (0..samples).collect::<Vec<_>>());
+        }
+        assert_ne!(
+            blocked,
+            epoch_order(samples, None, 7, 1, block),
+            "per epoch"
+        );
+        // Each run of in-flight blocks holds just those blocks' samples,
+        // a plain shuffle's as many positions hold samples from everywhere.
+        let window = BLOCKS_IN_FLIGHT * block;
+        let stretches = |order: &[usize]| {
+            let mut b: Vec<usize> = order[..window].iter().map(|i| i / block).collect();
+            b.sort_unstable();
+            b.dedup();
+            b.len()
+        };
+        assert_eq!(stretches(&blocked), BLOCKS_IN_FLIGHT);
+        assert!(
+            stretches(&plain) > 4 * BLOCKS_IN_FLIGHT,
+            "{}",
+            stretches(&plain)
+        );
+        // Yet a batch mixes them.
+        let mut first_batch: Vec<usize> = blocked[..16].iter().map(|i| i / block).collect();
+        first_batch.sort_unstable();
+        first_batch.dedup();
+        assert!(first_batch.len() > 8, "{first_batch:?}");
+        assert_eq!(epoch_order(samples, Some(100), 7, 0, block).len(), 100);
     }
 }
