@@ -83,6 +83,122 @@ impl<T: HasShape> Bvh<T> {
         found
     }
 
+    /// The items whose bounds may meet `cone` (rays from one origin): its
+    /// candidates, nearest bound first, in `out`; false (and `out` cut
+    /// short) where more than `max` are, so that a tile looking down a
+    /// long street is traced through the hierarchy instead.
+    pub fn cone_candidates(&self, cone: &Cone, max: usize, out: &mut Vec<Candidate>) -> bool {
+        out.clear();
+        let whole = self.select(
+            |bounds| cone.may_meet(bounds),
+            |index, bounds| {
+                out.push(Candidate {
+                    distance: bounds.distance_to(&cone.origin),
+                    index: index as u32,
+                });
+                out.len() <= max
+            },
+        );
+        out.sort_unstable_by(|a, b| a.distance.total_cmp(&b.distance));
+        whole
+    }
+
+    /// [`closest`](Self::closest) for a ray of the cone that gave
+    /// `candidates`: the same nearest hit, without the hierarchy.
+    pub fn closest_among(
+        &self,
+        candidates: &[Candidate],
+        ray: &Ray,
+        t_max: f32,
+    ) -> Option<(&T, ShapeHit)> {
+        let mut best: Option<(usize, ShapeHit)> = None;
+        let mut limit = t_max;
+        for c in candidates {
+            if c.distance >= limit {
+                break;
+            }
+            if let Some(hit) = self.items[c.index as usize].shape().intersect(ray, limit) {
+                limit = hit.t;
+                best = Some((c.index as usize, hit));
+            }
+        }
+        best.map(|(i, hit)| (&self.items[i], hit))
+    }
+
+    /// The items whose bounds parallel rays along `dir` from any point of
+    /// `origins` may meet before `t_max` (shadow rays of a tile towards the
+    /// sun), in `out`; false (and `out` cut short) where more than `max` are.
+    pub fn sweep_candidates(
+        &self,
+        origins: &Aabb,
+        dir: &V3,
+        t_max: f32,
+        max: usize,
+        out: &mut Vec<u32>,
+    ) -> bool {
+        out.clear();
+        // A ray from the centre meets a box grown by the half extent of the
+        // origins wherever a ray from any of them meets the box itself.
+        let (centre, half) = (origins.center(), (origins.max - origins.min) * 0.5);
+        let inv_dir = V3::new(1.0 / dir.x, 1.0 / dir.y, 1.0 / dir.z);
+        let swept = |b: &Aabb| {
+            let grown = Aabb {
+                min: b.min - half,
+                max: b.max + half,
+            };
+            grown.hit(&centre, &inv_dir, t_max).is_some()
+        };
+        self.select(swept, |index, _| {
+            out.push(index as u32);
+            out.len() <= max
+        })
+    }
+
+    /// Visits each item whose bounds pass `test` (as do those of every node
+    /// above it), with its bounds, until `visit` returns false; false then.
+    fn select(
+        &self,
+        test: impl Fn(&Aabb) -> bool,
+        mut visit: impl FnMut(usize, &Aabb) -> bool,
+    ) -> bool {
+        if self.items.is_empty() {
+            return true;
+        }
+        let mut stack = [0u32; STACK_DEPTH];
+        let mut top = 1;
+        while top > 0 {
+            top -= 1;
+            let node = self.nodes[stack[top] as usize];
+            if !test(&node.bounds) {
+                continue;
+            }
+            if node.count == 0 {
+                stack[top] = node.first;
+                stack[top + 1] = node.first + 1;
+                top += 2;
+                continue;
+            }
+            let first = node.first as usize;
+            for index in first..first + node.count as usize {
+                let bounds = self.items[index].shape().aabb();
+                if test(&bounds) && !visit(index, &bounds) {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+
+    /// [`any`](Self::any) for a ray of the sweep that gave `candidates`.
+    pub fn any_among(&self, candidates: &[u32], ray: &Ray, t_max: f32) -> bool {
+        candidates.iter().any(|&i| {
+            self.items[i as usize]
+                .shape()
+                .intersect(ray, t_max)
+                .is_some()
+        })
+    }
+
     /// Visits the items of every leaf the ray reaches before `limit`, nearer
     /// leaves first; `visit` may lower the limit and returns true to stop.
     fn traverse(
@@ -137,6 +253,83 @@ impl<T: HasShape> Bvh<T> {
                 (None, None) => {}
             }
         }
+    }
+}
+
+/// An item a cone of rays may meet, and a lower bound on how far along any
+/// of its rays that is.
+#[derive(Clone, Copy, Debug)]
+pub struct Candidate {
+    distance: f32,
+    index: u32,
+}
+
+/// Rays from one origin inside four planes through it (a tile of camera
+/// pixels or of LiDAR firings), ending at `far`.
+#[derive(Clone, Copy, Debug)]
+pub struct Cone {
+    origin: V3,
+    /// Inward normals of the side planes.
+    normals: [V3; 4],
+    /// How far outside a side plane a ray may be, in metres at one metre
+    /// from the origin.
+    slack: f32,
+    far: f32,
+}
+
+impl Cone {
+    /// The cone of the rays between four corner directions in order around
+    /// it (any direction, unit length), widened by `slack`, ending at `far`.
+    pub fn new(origin: V3, corners: [V3; 4], slack: f32, far: f32) -> Self {
+        let centre = corners.iter().sum::<V3>();
+        let normals = std::array::from_fn(|i| {
+            let n = corners[i].cross(&corners[(i + 1) % 4]).normalize();
+            if n.dot(&centre) < 0.0 {
+                -n
+            } else {
+                n
+            }
+        });
+        Self {
+            origin,
+            normals,
+            slack,
+            far,
+        }
+    }
+
+    /// False only where no ray of the cone can meet `bounds`: the box lies
+    /// beyond one side plane or beyond `far`.
+    fn may_meet(&self, bounds: &Aabb) -> bool {
+        let gap = (bounds.min - self.origin)
+            .sup(&(self.origin - bounds.max))
+            .sup(&V3::zeros());
+        if gap.norm_squared() > self.far * self.far {
+            return false;
+        }
+        self.normals.iter().all(|n| {
+            // The corner of the box farthest along the normal; the slack
+            // scales with a bound on its distance that needs no root.
+            let corner = V3::new(
+                if n.x >= 0.0 {
+                    bounds.max.x
+                } else {
+                    bounds.min.x
+                },
+                if n.y >= 0.0 {
+                    bounds.max.y
+                } else {
+                    bounds.min.y
+                },
+                if n.z >= 0.0 {
+                    bounds.max.z
+                } else {
+                    bounds.min.z
+                },
+            );
+            let rel = corner - self.origin;
+            n.dot(&rel) >= -self.slack * (rel.x.abs() + rel.y.abs() + rel.z.abs())
+        })
     }
 }
 
@@ -240,6 +433,94 @@ mod tests {
         fn shape(&self) -> &Shape {
             &self.0
         }
+    }
+
+    fn street() -> Bvh<Item> {
+        let items = (0..400)
+            .map(|i| {
+                let (x, side) = ((i / 2) as f32 * 2.5, if i % 2 == 0 { 1.0 } else { -1.0 });
+                match i % 5 {
+                    0 => Item(Shape::Sphere {
+                        center: V3::new(x, side * 6.0, 4.0),
+                        radius: 1.5,
+                    }),
+                    1 => Item(Shape::Cylinder {
+                        x,
+                        y: side * 4.5,
+                        radius: 0.2,
+                        z0: 0.0,
+                        z1: 3.0 + (i % 3) as f32,
+                    }),
+                    _ => Item(Shape::yaw_box(
+                        V3::new(x, side * (9.0 + (i % 7) as f32), 5.0),
+                        V3::new(1.2, 2.0, 5.0 + (i % 4) as f32),
+                        i as f32 * 0.1,
+                    )),
+                }
+            })
+            .collect();
+        Bvh::build(items)
+    }
+
+    #[test]
+    fn a_cone_and_a_sweep_find_what_the_hierarchy_finds() {
+        let bvh = street();
+        let origin = V3::new(-3.0, 0.5, 1.6);
+        let dir = |u: f32, v: f32| V3::new(1.0, u, v).normalize();
+        let (mut cone_hits, mut shadowed) = (0, 0);
+        let (mut candidates, mut swept) = (Vec::new(), Vec::new());
+        for tile_u in -8..8 {
+            for tile_v in -4..4 {
+                let (u0, v0) = (tile_u as f32 * 0.1, tile_v as f32 * 0.06);
+                let (u1, v1) = (u0 + 0.1, v0 + 0.06);
+                let corners = [dir(u0, v0), dir(u1, v0), dir(u1, v1), dir(u0, v1)];
+                let cone = Cone::new(origin, corners, 1e-4, 200.0);
+                if !bvh.cone_candidates(&cone, usize::MAX, &mut candidates) {
+                    unreachable!("no limit");
+                }
+                let mut hit_points = Vec::new();
+                for a in 0..=5 {
+                    for b in 0..=5 {
+                        let d = dir(u0 + 0.02 * a as f32, v0 + 0.012 * b as f32);
+                        let ray = Ray { origin, dir: d };
+                        let full = bvh.closest(&ray, 200.0).map(|(_, h)| h.t);
+                        let among = bvh
+                            .closest_among(&candidates, &ray, 200.0)
+                            .map(|(_, h)| h.t);
+                        assert_eq!(full, among, "tile ({tile_u}, {tile_v}) ray ({a}, {b})");
+                        if let Some(t) = full {
+                            cone_hits += 1;
+                            hit_points.push(ray.at(t * 0.999));
+                        }
+                    }
+                }
+                let Some(first) = hit_points.first() else {
+                    continue;
+                };
+                let bounds = hit_points.iter().fold(
+                    Aabb {
+                        min: *first,
+                        max: *first,
+                    },
+                    |b, p| b.union(&Aabb { min: *p, max: *p }),
+                );
+                let sun = V3::new(-0.3, 0.5, 0.8).normalize();
+                assert!(bvh.sweep_candidates(&bounds, &sun, 300.0, usize::MAX, &mut swept));
+                for p in &hit_points {
+                    let ray = Ray {
+                        origin: *p,
+                        dir: sun,
+                    };
+                    let occluded = bvh.any(&ray, 300.0);
+                    assert_eq!(occluded, bvh.any_among(&swept, &ray, 300.0), "{p:?}");
+                    shadowed += usize::from(occluded);
+                }
+            }
+        }
+        assert!(
+            cone_hits > 1000 && shadowed > 50,
+            "{cone_hits} hits, {shadowed} shadowed"
+        );
     }
 
     #[test]

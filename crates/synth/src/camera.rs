@@ -10,11 +10,11 @@ use image::RgbImage;
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
 
-use crate::geometry::{Ray, V3};
+use crate::geometry::{Aabb, Ray, V3};
 use crate::light::Environment;
 use crate::materials::Rgb;
 use crate::noise::gaussian;
-use crate::scene::{FrameScene, NO_OBJECT};
+use crate::scene::{ConeBuffers, FrameScene, Hit, SweepCandidates, MAX_CONE_CANDIDATES, NO_OBJECT};
 use crate::weather::precipitation;
 
 /// Farther than this the camera sees sky.
@@ -92,6 +92,23 @@ impl GammaTable {
     }
 }
 
+/// `x.round().clamp(0.0, 255.0) as u8` without the libm call that
+/// `round` is on x86-64's baseline.
+fn to_byte(x: f32) -> u8 {
+    if x.is_nan() || x <= 0.0 {
+        return 0;
+    }
+    if x >= 255.0 {
+        return 255;
+    }
+    let whole = x as u8;
+    if x - f32::from(whole) >= 0.5 {
+        whole + 1
+    } else {
+        whole
+    }
+}
+
 /// A rendered frame with what tests check it against.
 pub struct Render {
     pub image: RgbImage,
@@ -126,22 +143,33 @@ pub fn render(
     let mut radiance = vec![[0.0f32; 3]; width * height];
     let mut depth_m = vec![f32::INFINITY; width * height];
     let mut object_ids = vec![NO_OBJECT; width * height];
+    let view = View {
+        camera,
+        scene,
+        env,
+        rotation,
+        origin,
+    };
     radiance
-        .par_chunks_mut(width)
-        .zip(depth_m.par_chunks_mut(width))
-        .zip(object_ids.par_chunks_mut(width))
+        .par_chunks_mut(width * TILE)
+        .zip(depth_m.par_chunks_mut(width * TILE))
+        .zip(object_ids.par_chunks_mut(width * TILE))
         .enumerate()
-        .for_each(|(v, ((row, depths), ids))| {
-            for u in 0..width {
-                let ego_ray = camera.ray(u as f32, v as f32);
-                let ray = Ray {
-                    origin,
-                    dir: rotation * ego_ray.dir,
-                };
-                let (colour, depth, id) = shade_ray(scene, env, &ray, &ego_ray, camera);
-                row[u] = colour;
-                depths[u] = depth;
-                ids[u] = id;
+        .for_each(|(band, ((colours, depths), ids))| {
+            let mut tile = Tile::default();
+            let rows = colours.len() / width;
+            for u0 in (0..width).step_by(TILE) {
+                let cols = TILE.min(width - u0);
+                view.trace_tile(&mut tile, u0, band * TILE, cols, rows);
+                for dv in 0..rows {
+                    let at = dv * width + u0;
+                    let traced = &tile.pixels[dv * TILE..dv * TILE + cols];
+                    for (du, &(colour, depth, id)) in traced.iter().enumerate() {
+                        colours[at + du] = colour;
+                        depths[at + du] = depth;
+                        ids[at + du] = id;
+                    }
+                }
             }
         });
     precipitation(&mut radiance, width, height, env, seed);
@@ -159,7 +187,7 @@ pub fn render(
                 for k in 0..3 {
                     let toned = gamma.encode(1.0 - (-exposure * c[k]).exp());
                     let noisy = toned + sd * gaussian(seed, index, k as u64);
-                    out[u * 3 + k] = (noisy * 255.0).round().clamp(0.0, 255.0) as u8;
+                    out[u * 3 + k] = to_byte(noisy * 255.0);
                 }
             }
         });
@@ -172,19 +200,141 @@ pub fn render(
     }
 }
 
+/// Pixels are traced in square tiles: the scenery that a tile's rays may
+/// meet, and that its shadow rays may meet, is gathered once for the tile.
+const TILE: usize = 8;
+/// Slack on a tile's cone, in metres at one metre: far above the rounding
+/// of a ray direction (a pixel is about 1.4e-3).
+const TILE_SLACK: f32 = 1e-4;
+
+/// What a frame is seen from.
+struct View<'a> {
+    camera: &'a CameraModel,
+    scene: &'a FrameScene<'a>,
+    env: &'a Environment,
+    rotation: Matrix3<f32>,
+    /// The camera centre in the world.
+    origin: V3,
+}
+
+/// A tile's working buffers, reused from tile to tile.
+#[derive(Default)]
+struct Tile {
+    rays: Vec<Ray>,
+    ego_rays: Vec<Ray>,
+    cone: ConeBuffers,
+    shadow_statics: Vec<u32>,
+    shadow_dynamic: Vec<u32>,
+    /// Colour, depth and object id per pixel, rows of [`TILE`].
+    pixels: Vec<(Rgb, f32, u32)>,
+}
+
+impl View<'_> {
+    fn world_ray(&self, u: usize, v: usize) -> (Ray, Ray) {
+        let ego_ray = self.camera.ray(u as f32, v as f32);
+        let ray = Ray {
+            origin: self.origin,
+            dir: self.rotation * ego_ray.dir,
+        };
+        (ray, ego_ray)
+    }
+
+    /// Traces the `cols` x `rows` pixels from (`u0`, `v0`) into `tile.pixels`.
+    fn trace_tile(&self, tile: &mut Tile, u0: usize, v0: usize, cols: usize, rows: usize) {
+        tile.rays.clear();
+        tile.ego_rays.clear();
+        for v in v0..v0 + rows {
+            for u in u0..u0 + cols {
+                let (ray, ego_ray) = self.world_ray(u, v);
+                tile.rays.push(ray);
+                tile.ego_rays.push(ego_ray);
+            }
+        }
+        // The rays through a rectangle of the image plane fill the cone of
+        // its corner rays; a tile one pixel wide or high has none.
+        let corners = (cols > 1 && rows > 1).then(|| {
+            let (u1, v1) = (u0 + cols - 1, v0 + rows - 1);
+            [(u0, v0), (u1, v0), (u1, v1), (u0, v1)].map(|(u, v)| self.world_ray(u, v).0.dir)
+        });
+        let hits = self.scene.cast_cone(
+            &tile.rays,
+            corners,
+            TILE_SLACK,
+            CAMERA_RANGE_M,
+            &mut tile.cone,
+        );
+        // The shadow rays of the sunlit-facing hits, gathered for the tile.
+        let env = self.env;
+        let shadow_ray = |hit: &Hit| {
+            let facing_sun = env.sun[0] > 0.05 && hit.normal.dot(&env.sun_dir) > 0.0;
+            facing_sun.then(|| Ray {
+                origin: hit.point + hit.normal * SHADOW_OFFSET_M,
+                dir: env.sun_dir,
+            })
+        };
+        let origins = hits
+            .iter()
+            .flatten()
+            .filter_map(shadow_ray)
+            .fold(Aabb::empty(), |b, r| {
+                b.union(&Aabb {
+                    min: r.origin,
+                    max: r.origin,
+                })
+            });
+        let sweep = if origins.min.x <= origins.max.x {
+            let statics = &self.scene.world.statics;
+            let dynamic = &self.scene.dynamic;
+            let max = MAX_CONE_CANDIDATES;
+            let whole_statics = statics.sweep_candidates(
+                &origins,
+                &env.sun_dir,
+                SHADOW_RANGE_M,
+                max,
+                &mut tile.shadow_statics,
+            );
+            let whole_dynamic = dynamic.sweep_candidates(
+                &origins,
+                &env.sun_dir,
+                SHADOW_RANGE_M,
+                max,
+                &mut tile.shadow_dynamic,
+            );
+            SweepCandidates {
+                statics: whole_statics.then_some(&tile.shadow_statics[..]),
+                dynamic: whole_dynamic.then_some(&tile.shadow_dynamic[..]),
+            }
+        } else {
+            SweepCandidates::default()
+        };
+        tile.pixels
+            .resize(TILE * TILE, ([0.0; 3], f32::INFINITY, NO_OBJECT));
+        for (k, ((ray, ego_ray), hit)) in tile.rays.iter().zip(&tile.ego_rays).zip(hits).enumerate()
+        {
+            let sunlit = hit
+                .as_ref()
+                .and_then(shadow_ray)
+                .is_some_and(|shadow| !self.scene.occluded_among(&shadow, SHADOW_RANGE_M, &sweep));
+            tile.pixels[(k / cols) * TILE + k % cols] =
+                shade_ray(env, ray, ego_ray, self.camera, hit, sunlit);
+        }
+    }
+}
+
 fn shade_ray(
-    scene: &FrameScene,
     env: &Environment,
     ray: &Ray,
     ego_ray: &Ray,
     camera: &CameraModel,
+    hit: Option<Hit>,
+    sunlit: bool,
 ) -> (Rgb, f32, u32) {
     let glare = if env.glare > 0.0 {
         0.35 * env.glare * (-(1.0 - ray.dir.dot(&env.sun_dir)) / 0.015).exp()
     } else {
         0.0
     };
-    let Some(hit) = scene.cast(ray, CAMERA_RANGE_M) else {
+    let Some(hit) = hit else {
         let sky = env.through_haze(env.sky(&ray.dir), CAMERA_RANGE_M * 3.0);
         return (
             [0, 1, 2].map(|k| sky[k] + glare * env.sun[k]),
@@ -193,15 +343,6 @@ fn shade_ray(
         );
     };
     let surface = hit.surface(&env.conditions);
-    let facing_sun = env.sun[0] > 0.05 && hit.normal.dot(&env.sun_dir) > 0.0;
-    let sunlit = facing_sun
-        && !scene.occluded(
-            &Ray {
-                origin: hit.point + hit.normal * SHADOW_OFFSET_M,
-                dir: env.sun_dir,
-            },
-            SHADOW_RANGE_M,
-        );
     let lit = env.shade(&surface, &hit.point, &hit.normal, &ray.dir, sunlit);
     let colour = env.through_haze(lit, hit.t);
     let depth = camera.depth_of(&ego_ray.at(hit.t));
@@ -210,4 +351,30 @@ fn shade_ray(
         depth,
         hit.object(),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bytes_round_as_round_does() {
+        for i in -600..=140_000 {
+            let x = i as f32 * 0.002 - 0.2;
+            assert_eq!(to_byte(x), x.round().clamp(0.0, 255.0) as u8, "{x}");
+        }
+        for x in [
+            0.49999997f32,
+            0.5,
+            1.5,
+            254.5,
+            254.49998,
+            255.0,
+            1e9,
+            f32::NAN,
+            -0.0,
+        ] {
+            assert_eq!(to_byte(x), x.round().clamp(0.0, 255.0) as u8, "{x}");
+        }
+    }
 }

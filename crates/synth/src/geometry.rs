@@ -51,15 +51,24 @@ impl Aabb {
         (self.min + self.max) * 0.5
     }
 
+    /// Distance from `p` to the nearest point of the box (0 inside).
+    pub fn distance_to(&self, p: &V3) -> f32 {
+        (self.min - p).sup(&(p - self.max)).sup(&V3::zeros()).norm()
+    }
+
     /// Entry distance of a ray into the box if it enters before `t_max`.
     pub fn hit(&self, origin: &V3, inv_dir: &V3, t_max: f32) -> Option<f32> {
         let mut t0 = 0.0f32;
         let mut t1 = t_max;
+        // Comparisons rather than f32::min and max, whose NaN handling costs
+        // several instructions each: a NaN slab (a ray parallel to a face,
+        // starting in its plane) leaves the interval as it is.
         for k in 0..3 {
             let ta = (self.min[k] - origin[k]) * inv_dir[k];
             let tb = (self.max[k] - origin[k]) * inv_dir[k];
-            t0 = t0.max(ta.min(tb));
-            t1 = t1.min(ta.max(tb));
+            let (near, far) = if ta < tb { (ta, tb) } else { (tb, ta) };
+            t0 = if near > t0 { near } else { t0 };
+            t1 = if far < t1 { far } else { t1 };
         }
         (t0 <= t1).then_some(t0)
     }
@@ -171,7 +180,7 @@ impl Shape {
                         t0 = near;
                         axis = k;
                     }
-                    t1 = t1.min(far);
+                    t1 = if far < t1 { far } else { t1 };
                 }
                 if t0 > t1 || t1 < 0.0 || t0 >= t_max || t0.is_nan() {
                     return None;

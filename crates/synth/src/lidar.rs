@@ -12,7 +12,7 @@ use crate::config::LidarConfig;
 use crate::geometry::{Ray, V3};
 use crate::light::Environment;
 use crate::noise::{gaussian, unit};
-use crate::scene::FrameScene;
+use crate::scene::{ConeBuffers, FrameScene, Hit};
 use crate::weather::LidarWeather;
 
 const TOP_DEG: f32 = 2.0;
@@ -24,6 +24,10 @@ const DETECTION_THRESHOLD: f32 = 0.006;
 /// The range at which the inverse-square falloff halves an echo.
 const FALLOFF_RANGE_M: f32 = 70.0;
 const MIN_RANGE_M: f32 = 1.5;
+/// Firings cast together: a chunk of a beam's turn.
+const CHUNK: usize = 16;
+/// Chunks spanning more azimuth than this are cast ray by ray.
+const MAX_CHUNK_SPAN_RAD: f32 = 0.25;
 
 /// Elevation (radians) of beam `i` of `beams`, top beam first.
 pub fn beam_elevation(i: usize, beams: usize) -> f32 {
@@ -57,33 +61,63 @@ pub fn scan(
     let (rotation, translation) = world_from_ego(ego_pose);
     let weather = LidarWeather::new(env.weather, env.severity);
     let steps = config.azimuth_steps;
+    let direction = |elevation: f32, step: usize| {
+        let azimuth = std::f32::consts::PI - std::f32::consts::TAU * step as f32 / steps as f32;
+        V3::new(
+            elevation.cos() * azimuth.cos(),
+            elevation.cos() * azimuth.sin(),
+            elevation.sin(),
+        )
+    };
+    // The firings of a beam are cast in chunks, each inside one cone: its
+    // side planes are chords of the beam's circle, which sags between them
+    // by less than a span squared over eight.
+    let span = std::f32::consts::TAU * (CHUNK - 1) as f32 / steps as f32;
+    let cones = span < MAX_CHUNK_SPAN_RAD;
+    let pad = span * span / 8.0 + 1e-4;
     let rings: Vec<Vec<VeloPoint>> = (0..config.beams)
         .into_par_iter()
         .map(|beam| {
             let elevation = beam_elevation(beam, config.beams);
             let mut ring = Vec::with_capacity(steps);
-            for step in 0..steps {
-                let azimuth =
-                    std::f32::consts::PI - std::f32::consts::TAU * step as f32 / steps as f32;
-                let dir = V3::new(
-                    elevation.cos() * azimuth.cos(),
-                    elevation.cos() * azimuth.sin(),
-                    elevation.sin(),
-                );
-                let ray = Ray {
-                    origin: translation,
-                    dir: rotation * dir,
-                };
-                let id = (beam * steps + step) as u64;
-                if let Some((range, intensity)) = echo(config, scene, env, &weather, &ray, seed, id)
-                {
-                    let p = dir * range;
-                    ring.push(VeloPoint {
-                        x: p.x,
-                        y: p.y,
-                        z: p.z,
-                        reflectance: intensity,
-                    });
+            let mut buffers = ConeBuffers::default();
+            for first in (0..steps).step_by(CHUNK) {
+                let chunk = first..steps.min(first + CHUNK);
+                let dirs: Vec<V3> = chunk
+                    .clone()
+                    .map(|step| direction(elevation, step))
+                    .collect();
+                let rays: Vec<Ray> = dirs
+                    .iter()
+                    .map(|dir| Ray {
+                        origin: translation,
+                        dir: rotation * dir,
+                    })
+                    .collect();
+                let last = chunk.end - 1;
+                let corners = (cones && chunk.len() > 1).then(|| {
+                    [
+                        (elevation + pad, first),
+                        (elevation + pad, last),
+                        (elevation - pad, last),
+                        (elevation - pad, first),
+                    ]
+                    .map(|(e, step)| rotation * direction(e, step))
+                });
+                let hits = scene.cast_cone(&rays, corners, 1e-4, config.max_range_m, &mut buffers);
+                for ((step, dir), (ray, hit)) in chunk.zip(&dirs).zip(rays.iter().zip(hits)) {
+                    let id = (beam * steps + step) as u64;
+                    if let Some((range, intensity)) =
+                        echo(config, env, &weather, ray, hit, seed, id)
+                    {
+                        let p = dir * range;
+                        ring.push(VeloPoint {
+                            x: p.x,
+                            y: p.y,
+                            z: p.z,
+                            reflectance: intensity,
+                        });
+                    }
                 }
             }
             ring
@@ -98,14 +132,14 @@ pub fn scan(
 /// The range and intensity the sensor reports for one firing, if any.
 fn echo(
     config: &LidarConfig,
-    scene: &FrameScene,
     env: &Environment,
     weather: &LidarWeather,
     ray: &Ray,
+    hit: Option<Hit>,
     seed: u64,
     id: u64,
 ) -> Option<(f32, f32)> {
-    let true_echo = scene.cast(ray, config.max_range_m).and_then(|hit| {
+    let true_echo = hit.and_then(|hit| {
         let surface = hit.surface(&env.conditions);
         let r = hit.t;
         let incidence = hit.normal.dot(&ray.dir).abs();

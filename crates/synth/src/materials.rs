@@ -244,8 +244,8 @@ fn facade(colour: Rgb, seed: u32, l: &V3, half: &V3, conditions: &Conditions) ->
     let top = 2.0 * half.z - BURIED_M;
     let seed = u64::from(seed);
     let grain = 0.85 + 0.3 * texture_2d(seed, along * 1.5, height * 1.5, 1.0);
-    let floor = (height / FLOOR_M).floor();
-    let column = (along / WINDOW_PITCH_M).floor();
+    let floor = crate::noise::floor(height / FLOOR_M);
+    let column = crate::noise::floor(along / WINDOW_PITCH_M);
     let (fu, fv) = (along / WINDOW_PITCH_M - column, height / FLOOR_M - floor);
     let is_window = height > 1.0
         && height < top - 0.7

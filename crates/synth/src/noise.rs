@@ -25,9 +25,23 @@ pub fn gaussian(seed: u64, a: u64, b: u64) -> f32 {
     (sum - 2.0) * 1.732_050_8
 }
 
+/// `x.floor()` without the libm call it is on x86-64's baseline: exact,
+/// since floats of magnitude 2^23 and more (and NaN) are their own floor.
+pub fn floor(x: f32) -> f32 {
+    if x.is_nan() || x.abs() >= 8_388_608.0 {
+        return x;
+    }
+    let truncated = x as i32 as f32;
+    if truncated > x {
+        truncated - 1.0
+    } else {
+        truncated
+    }
+}
+
 /// Smooth value noise in [0, 1) over the plane, one lattice cell per unit.
 pub fn value_2d(seed: u64, x: f32, y: f32) -> f32 {
-    let (xf, yf) = (x.floor(), y.floor());
+    let (xf, yf) = (floor(x), floor(y));
     let (ix, iy) = (xf as i64 as u64, yf as i64 as u64);
     let (fx, fy) = (x - xf, y - yf);
     let (sx, sy) = (fx * fx * (3.0 - 2.0 * fx), fy * fy * (3.0 - 2.0 * fy));
@@ -46,6 +60,28 @@ pub fn texture_2d(seed: u64, x: f32, y: f32, scale: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn floor_is_the_floor() {
+        for x in [
+            -3.5f32,
+            -3.0,
+            -0.25,
+            -0.0,
+            0.0,
+            0.75,
+            2.0,
+            1e7,
+            -1e7,
+            1e20,
+            -1e20,
+            8_388_607.5,
+        ] {
+            assert_eq!(floor(x), x.floor(), "{x}");
+        }
+        assert!(floor(f32::NAN).is_nan());
+        assert_eq!(floor(f32::NEG_INFINITY), f32::NEG_INFINITY);
+    }
 
     #[test]
     fn uniforms_and_gaussians_have_their_moments() {

@@ -9,7 +9,11 @@ use crate::geometry::{Ray, V3};
 
 /// Road polylines are resampled to vertices this far apart.
 pub const VERTEX_SPACING_M: f32 = 2.0;
-const GRID_CELL_M: f32 = 8.0;
+/// Cells of the nearest-road grid: small, so that few segments can win in each.
+const GRID_CELL_M: f32 = 2.0;
+/// Slack on the distance bounds that prune a cell's candidates, far above
+/// the rounding of the distances the query computes.
+const BOUND_MARGIN_M: f32 = 0.01;
 const HEIGHT_CELL_M: f32 = 2.0;
 const NEWTON_STEPS: usize = 5;
 /// The march that backs up Newton's method: its first step and its growth
@@ -177,34 +181,64 @@ pub struct RoadSample {
 struct Grid {
     origin: [f32; 2],
     cell: f32,
+    /// `1 / cell`: cells are powers of two, so multiplying by it rounds as
+    /// dividing by the cell does.
+    per_metre: f32,
     nx: usize,
     ny: usize,
 }
 
+/// `x` clamped to [0, `hi`] by comparisons (`f32::clamp` checks its bounds
+/// on every call); NaN stays NaN.
+fn clamp_to(x: f32, hi: f32) -> f32 {
+    if x < 0.0 {
+        0.0
+    } else if x > hi {
+        hi
+    } else {
+        x
+    }
+}
+
 impl Grid {
+    /// Square cells of side `cell` (a power of two) from `origin` over
+    /// `size`, with `extra` nodes beyond it on each axis.
+    fn new(origin: [f32; 2], cell: f32, size: [f32; 2], extra: usize) -> Self {
+        debug_assert_eq!(cell.log2().fract(), 0.0, "cells are powers of two");
+        Self {
+            origin,
+            cell,
+            per_metre: 1.0 / cell,
+            nx: (size[0] / cell).ceil() as usize + extra,
+            ny: (size[1] / cell).ceil() as usize + extra,
+        }
+    }
+
     fn cell_of(&self, x: f32, y: f32) -> (usize, usize) {
-        let cx = ((x - self.origin[0]) / self.cell)
-            .floor()
-            .clamp(0.0, (self.nx - 1) as f32) as usize;
-        let cy = ((y - self.origin[1]) / self.cell)
-            .floor()
-            .clamp(0.0, (self.ny - 1) as f32) as usize;
+        // Truncation is the floor of the clamped, non-negative cell
+        // coordinate, without a libm call.
+        let cx = clamp_to((x - self.origin[0]) * self.per_metre, (self.nx - 1) as f32) as usize;
+        let cy = clamp_to((y - self.origin[1]) * self.per_metre, (self.ny - 1) as f32) as usize;
         (cx, cy)
     }
 
     /// The value at (x, y) of `values` given at the nodes, and its
     /// gradient, bilinear in each cell (clamped to the raster).
     fn bilinear(&self, values: &[f32], x: f32, y: f32) -> (f32, [f32; 2]) {
-        let fx = ((x - self.origin[0]) / self.cell).clamp(0.0, (self.nx - 2) as f32);
-        let fy = ((y - self.origin[1]) / self.cell).clamp(0.0, (self.ny - 2) as f32);
-        let (ix, iy) = (fx.floor() as usize, fy.floor() as usize);
+        let fx = clamp_to((x - self.origin[0]) * self.per_metre, (self.nx - 2) as f32);
+        let fy = clamp_to((y - self.origin[1]) * self.per_metre, (self.ny - 2) as f32);
+        let (ix, iy) = (fx as usize, fy as usize);
         let (tx, ty) = (fx - ix as f32, fy - iy as f32);
-        let at = |dx: usize, dy: usize| values[(iy + dy) * self.nx + ix + dx];
-        let (h00, h10, h01, h11) = (at(0, 0), at(1, 0), at(0, 1), at(1, 1));
+        let first = iy * self.nx + ix;
+        let (low, high) = (
+            &values[first..first + 2],
+            &values[first + self.nx..first + self.nx + 2],
+        );
+        let (h00, h10, h01, h11) = (low[0], low[1], high[0], high[1]);
         let bottom = h00 + (h10 - h00) * tx;
         let top = h01 + (h11 - h01) * tx;
-        let gx = ((h10 - h00) * (1.0 - ty) + (h11 - h01) * ty) / self.cell;
-        let gy = (top - bottom) / self.cell;
+        let gx = ((h10 - h00) * (1.0 - ty) + (h11 - h01) * ty) * self.per_metre;
+        let gy = (top - bottom) * self.per_metre;
         (bottom + (top - bottom) * ty, [gx, gy])
     }
 
@@ -241,6 +275,13 @@ pub const STOP_LINE_HALF_WIDTH_M: f32 = 0.2;
 const ZEBRA_STRIPE_M: f32 = 0.5;
 
 impl Paint {
+    /// Arc length of its centre on the ego road.
+    fn s(&self) -> f32 {
+        match *self {
+            Paint::StopLine { s } | Paint::Zebra { s } => s,
+        }
+    }
+
     /// Whether ground at arc length `s`, lateral offset `d` of the ego road
     /// is painted.
     pub fn covers(&self, s: f32, d: f32) -> bool {
@@ -261,13 +302,14 @@ impl Paint {
 #[derive(Clone, Debug)]
 pub struct RoadNetwork {
     pub roads: Vec<Road>,
-    /// Stop lines and zebras on the ego road (road 0).
-    pub paint: Vec<Paint>,
+    /// Stop lines and zebras on the ego road (road 0), by arc length.
+    paint: Vec<Paint>,
     segments: Vec<Segment>,
     grid: Grid,
-    /// Segments near each grid cell, as ranges into `cell_segments`.
-    cell_start: Vec<u32>,
-    cell_segments: Vec<u32>,
+    /// The segments that can give a road zone somewhere in each grid cell.
+    near: CellLists,
+    /// Of those, the ones that can be the nearest road somewhere in the cell.
+    nearest: CellLists,
     heights: Grid,
     height_values: Vec<f32>,
     max_height: f32,
@@ -301,12 +343,15 @@ impl Terrain {
             min = [min[0].min(p[0]), min[1].min(p[1])];
             max = [max[0].max(p[0]), max[1].max(p[1])];
         }
-        let far = Grid {
-            origin: [min[0] - WORLD_MARGIN_M, min[1] - WORLD_MARGIN_M],
-            cell: FAR_CELL_M,
-            nx: ((max[0] - min[0] + 2.0 * WORLD_MARGIN_M) / FAR_CELL_M).ceil() as usize + 2,
-            ny: ((max[1] - min[1] + 2.0 * WORLD_MARGIN_M) / FAR_CELL_M).ceil() as usize + 2,
-        };
+        let far = Grid::new(
+            [min[0] - WORLD_MARGIN_M, min[1] - WORLD_MARGIN_M],
+            FAR_CELL_M,
+            [
+                max[0] - min[0] + 2.0 * WORLD_MARGIN_M,
+                max[1] - min[1] + 2.0 * WORLD_MARGIN_M,
+            ],
+            2,
+        );
         let far_values = (0..far.ny)
             .flat_map(|iy| (0..far.nx).map(move |ix| (ix, iy)))
             .map(|(ix, iy)| {
@@ -369,6 +414,139 @@ impl Terrain {
     }
 }
 
+/// A list of segment indices per grid cell, in one array.
+#[derive(Clone, Debug)]
+struct CellLists {
+    start: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl CellLists {
+    fn new(per_cell: &[Vec<u32>]) -> Self {
+        let mut start = Vec::with_capacity(per_cell.len() + 1);
+        let mut items = Vec::new();
+        for list in per_cell {
+            start.push(items.len() as u32);
+            items.extend_from_slice(list);
+        }
+        start.push(items.len() as u32);
+        Self { start, items }
+    }
+
+    fn get(&self, cell: usize) -> &[u32] {
+        &self.items[self.start[cell] as usize..self.start[cell + 1] as usize]
+    }
+}
+
+/// Distance from (x, y) to a segment.
+fn segment_distance(seg: &Segment, x: f32, y: f32) -> f32 {
+    let (px, py) = (x - seg.a.x, y - seg.a.y);
+    let f = ((px * seg.ab[0] + py * seg.ab[1]) * seg.inv_len2).clamp(0.0, 1.0);
+    (px - seg.ab[0] * f).hypot(py - seg.ab[1] * f)
+}
+
+/// Least and greatest distance from the points of the square cell with
+/// corner `lo` and side `side` to a segment. Distance to a segment is
+/// convex, so the greatest is at a corner; the least is 0 where the
+/// segment crosses the cell, else at a corner or an end of the segment.
+fn cell_distance_range(seg: &Segment, lo: [f32; 2], side: f32) -> (f32, f32) {
+    let hi = [lo[0] + side, lo[1] + side];
+    let corners = [
+        (lo[0], lo[1]),
+        (hi[0], lo[1]),
+        (lo[0], hi[1]),
+        (hi[0], hi[1]),
+    ];
+    let to_corners = corners.map(|(x, y)| segment_distance(seg, x, y));
+    let greatest = to_corners.iter().fold(0.0f32, |m, &d| m.max(d));
+    let b = [seg.a.x + seg.ab[0], seg.a.y + seg.ab[1]];
+    let to_cell = |p: [f32; 2]| {
+        let dx = (lo[0] - p[0]).max(p[0] - hi[0]).max(0.0);
+        let dy = (lo[1] - p[1]).max(p[1] - hi[1]).max(0.0);
+        dx.hypot(dy)
+    };
+    // Slab test of the segment a + f ab, f in [0, 1], against the cell.
+    let (mut f0, mut f1) = (0.0f32, 1.0f32);
+    for k in 0..2 {
+        let (a, d) = ([seg.a.x, seg.a.y][k], seg.ab[k]);
+        if d.abs() < 1e-12 {
+            if a < lo[k] || a > hi[k] {
+                f1 = -1.0;
+            }
+        } else {
+            let (t0, t1) = ((lo[k] - a) / d, (hi[k] - a) / d);
+            f0 = f0.max(t0.min(t1));
+            f1 = f1.min(t0.max(t1));
+        }
+    }
+    let least = if f0 <= f1 {
+        0.0
+    } else {
+        to_corners
+            .iter()
+            .fold(to_cell([seg.a.x, seg.a.y]).min(to_cell(b)), |m, &d| {
+                m.min(d)
+            })
+    };
+    (least, greatest)
+}
+
+/// For every cell of `grid`: the segments that come within a sidewalk's
+/// reach of it (any other is verge everywhere in the cell, and a query
+/// never answers verge), and of those the ones that can win the query's
+/// comparison (lowest zone, then nearest) somewhere in the cell: a segment
+/// whose best case there, the lowest zone of its least distance, is worse
+/// than another's worst case, the highest zone of its greatest distance,
+/// loses at every point of the cell. Zones are bounded over both sides.
+fn candidate_lists(segments: &[Segment], grid: &Grid) -> (CellLists, CellLists) {
+    let reach = PROFILE.outer_edge(1.0).max(-PROFILE.outer_edge(-1.0)) + BOUND_MARGIN_M;
+    let mut per_cell: Vec<Vec<(u32, f32, f32)>> = vec![Vec::new(); grid.nx * grid.ny];
+    for (k, seg) in segments.iter().enumerate() {
+        let (a, b) = (seg.a, seg.a + V3::new(seg.ab[0], seg.ab[1], seg.dz));
+        let (x0, y0) = grid.cell_of(a.x.min(b.x) - reach, a.y.min(b.y) - reach);
+        let (x1, y1) = grid.cell_of(a.x.max(b.x) + reach, a.y.max(b.y) + reach);
+        for cy in y0..=y1 {
+            for cx in x0..=x1 {
+                let (x, y) = grid.node_xy(cx, cy);
+                let (least, greatest) = cell_distance_range(seg, [x, y], grid.cell);
+                if least <= reach {
+                    per_cell[cy * grid.nx + cx].push((k as u32, least, greatest));
+                }
+            }
+        }
+    }
+    let best_case = |least: f32| {
+        (
+            PROFILE.zone((least - BOUND_MARGIN_M).max(0.0)),
+            least - BOUND_MARGIN_M,
+        )
+    };
+    let worst_case = |greatest: f32| {
+        (
+            PROFILE.zone(-(greatest + BOUND_MARGIN_M)),
+            greatest + BOUND_MARGIN_M,
+        )
+    };
+    let near: Vec<Vec<u32>> = per_cell
+        .iter()
+        .map(|list| list.iter().map(|c| c.0).collect())
+        .collect();
+    let nearest: Vec<Vec<u32>> = per_cell
+        .iter()
+        .map(|list| {
+            let bound = list
+                .iter()
+                .map(|c| worst_case(c.2))
+                .min_by(|a, b| a.partial_cmp(b).unwrap_or(std::cmp::Ordering::Equal));
+            list.iter()
+                .filter(|c| bound.is_none_or(|w| best_case(c.1) <= w))
+                .map(|c| c.0)
+                .collect()
+        })
+        .collect();
+    (CellLists::new(&near), CellLists::new(&nearest))
+}
+
 impl RoadNetwork {
     /// Needs at least one road. The first road, the driven one, shapes the
     /// ground; the others are laid onto it, so that every road surface and
@@ -410,45 +588,16 @@ impl RoadNetwork {
             max[0] - min[0] + 2.0 * WORLD_MARGIN_M,
             max[1] - min[1] + 2.0 * WORLD_MARGIN_M,
         ];
-        let grid = Grid {
-            origin,
-            cell: GRID_CELL_M,
-            nx: (size[0] / GRID_CELL_M).ceil() as usize + 1,
-            ny: (size[1] / GRID_CELL_M).ceil() as usize + 1,
-        };
-        // A segment is a candidate for every cell within reach of its sidewalks.
-        let reach = PROFILE.outer_edge(1.0).max(-PROFILE.outer_edge(-1.0)) + 1.0;
-        let mut per_cell: Vec<Vec<u32>> = vec![Vec::new(); grid.nx * grid.ny];
-        for (k, seg) in segments.iter().enumerate() {
-            let (a, b) = (seg.a, seg.a + V3::new(seg.ab[0], seg.ab[1], seg.dz));
-            let (x0, y0) = grid.cell_of(a.x.min(b.x) - reach, a.y.min(b.y) - reach);
-            let (x1, y1) = grid.cell_of(a.x.max(b.x) + reach, a.y.max(b.y) + reach);
-            for cy in y0..=y1 {
-                for cx in x0..=x1 {
-                    per_cell[cy * grid.nx + cx].push(k as u32);
-                }
-            }
-        }
-        let mut cell_start = Vec::with_capacity(per_cell.len() + 1);
-        let mut cell_segments = Vec::new();
-        for list in &per_cell {
-            cell_start.push(cell_segments.len() as u32);
-            cell_segments.extend_from_slice(list);
-        }
-        cell_start.push(cell_segments.len() as u32);
-        let heights = Grid {
-            origin,
-            cell: HEIGHT_CELL_M,
-            nx: (size[0] / HEIGHT_CELL_M).ceil() as usize + 2,
-            ny: (size[1] / HEIGHT_CELL_M).ceil() as usize + 2,
-        };
+        let grid = Grid::new(origin, GRID_CELL_M, size, 1);
+        let (near, nearest) = candidate_lists(&segments, &grid);
+        let heights = Grid::new(origin, HEIGHT_CELL_M, size, 2);
         let mut network = Self {
             roads,
             paint: Vec::new(),
             segments,
             grid,
-            cell_start,
-            cell_segments,
+            near,
+            nearest,
             heights,
             height_values: Vec::new(),
             max_height: f32::NEG_INFINITY,
@@ -463,12 +612,6 @@ impl RoadNetwork {
             .iter()
             .fold(f32::NEG_INFINITY, |hi, &z| hi.max(z));
         network
-    }
-
-    fn candidates(&self, x: f32, y: f32) -> &[u32] {
-        let (cx, cy) = self.grid.cell_of(x, y);
-        let c = cy * self.grid.nx + cx;
-        &self.cell_segments[self.cell_start[c] as usize..self.cell_start[c + 1] as usize]
     }
 
     /// The best sample over `segments`: lowest zone first, then nearest.
@@ -506,9 +649,26 @@ impl RoadNetwork {
                 d,
                 s,
                 height: seg.a.z + seg.dz * f,
-                painted: seg.road == 0 && self.paint.iter().any(|p| p.covers(s, d)),
+                painted: seg.road == 0 && self.painted(s, d),
             }
         })
+    }
+
+    /// Paints the ego road with `paint`.
+    pub fn set_paint(&mut self, mut paint: Vec<Paint>) {
+        paint.sort_by(|a, b| a.s().total_cmp(&b.s()));
+        self.paint = paint;
+    }
+
+    /// Whether the ego road is painted at (`s`, `d`): only paint within the
+    /// widest paint's reach of `s` can cover it.
+    fn painted(&self, s: f32, d: f32) -> bool {
+        let reach = crate::expert::CROSSING_HALF_M.max(STOP_LINE_HALF_WIDTH_M) + BOUND_MARGIN_M;
+        let first = self.paint.partition_point(|p| p.s() < s - reach);
+        self.paint[first..]
+            .iter()
+            .take_while(|p| p.s() <= s + reach)
+            .any(|p| p.covers(s, d))
     }
 
     /// The road zone at (x, y): `None` where no road reaches (verge).
@@ -523,7 +683,14 @@ impl RoadNetwork {
         y: f32,
         exclude_road: Option<usize>,
     ) -> Option<RoadSample> {
-        let near = self.candidates(x, y).iter().copied();
+        // Pruned by which segment is nearest, a list holds only with every
+        // road in play.
+        let lists = match exclude_road {
+            None => &self.nearest,
+            Some(_) => &self.near,
+        };
+        let (cx, cy) = self.grid.cell_of(x, y);
+        let near = lists.get(cy * self.grid.nx + cx).iter().copied();
         self.nearest(x, y, exclude_road, near)
             .filter(|s| s.zone != Zone::Verge)
     }
@@ -539,6 +706,18 @@ impl RoadNetwork {
     /// not converge (a crest, a kink of the raster), a march along the ray
     /// and bisection of the first crossing.
     pub fn intersect_ground(&self, ray: &Ray, t_max: f32) -> Option<(f32, [f32; 2])> {
+        let ground_under_origin = self.height(ray.origin.x, ray.origin.y).0;
+        self.intersect_ground_from(ray, t_max, ground_under_origin)
+    }
+
+    /// [`intersect_ground`](Self::intersect_ground) with the ground height
+    /// under the ray's origin given: rays from one origin share it.
+    pub fn intersect_ground_from(
+        &self,
+        ray: &Ray,
+        t_max: f32,
+        ground_under_origin: f32,
+    ) -> Option<(f32, [f32; 2])> {
         if ray.dir.z > -1e-4 {
             return None;
         }
@@ -546,8 +725,7 @@ impl RoadNetwork {
             let p = ray.at(t);
             p.z - self.height(p.x, p.y).0
         };
-        let (h0, _) = self.height(ray.origin.x, ray.origin.y);
-        let mut t = (h0 - ray.origin.z) / ray.dir.z;
+        let mut t = (ground_under_origin - ray.origin.z) / ray.dir.z;
         for _ in 0..NEWTON_STEPS {
             if !(0.0..t_max * 1.5).contains(&t) {
                 break;
@@ -632,6 +810,52 @@ mod tests {
         assert_eq!(net.query(50.0, -20.0), None);
         let (p, heading) = net.roads[0].offset_point(20.0, 2.0);
         assert!((p - V3::new(20.0, 2.0, 1.0)).norm() < 1e-4 && heading.abs() < 1e-6);
+    }
+
+    #[test]
+    fn pruned_candidates_answer_as_every_segment_does() {
+        // A curved road, a crossing and a parallel one close beside it:
+        // cells where several roads compete.
+        let curve: Vec<V3> = (0..=60)
+            .map(|i| {
+                let a = i as f32 * 0.03;
+                V3::new(80.0 * a.sin(), 80.0 * (1.0 - a.cos()), 0.0)
+            })
+            .collect();
+        let crossing: Vec<V3> = (0..=40)
+            .map(|i| V3::new(30.0, -40.0 + i as f32 * 3.0, 0.0))
+            .collect();
+        let beside: Vec<V3> = (0..=40)
+            .map(|i| V3::new(i as f32 * 3.0, -12.0, 0.0))
+            .collect();
+        let net = RoadNetwork::new(vec![
+            Road::from_polyline(&curve),
+            Road::from_polyline(&crossing),
+            Road::from_polyline(&beside),
+        ]);
+        let every = 0..net.segments.len() as u32;
+        let mut checked = 0;
+        for i in 0..120 {
+            for j in 0..120 {
+                let (x, y) = (-20.0 + i as f32 * 0.83, -45.0 + j as f32 * 0.79);
+                let brute = net
+                    .nearest(x, y, None, every.clone())
+                    .filter(|s| s.zone != Zone::Verge);
+                assert_eq!(net.query(x, y), brute, "({x}, {y})");
+                for road in 0..3 {
+                    let brute = net
+                        .nearest(x, y, Some(road), every.clone())
+                        .filter(|s| s.zone != Zone::Verge);
+                    assert_eq!(
+                        net.query_excluding(x, y, Some(road)),
+                        brute,
+                        "({x}, {y}) without {road}"
+                    );
+                }
+                checked += usize::from(net.query(x, y).is_some());
+            }
+        }
+        assert!(checked > 2000, "only {checked} points on a road");
     }
 
     #[test]

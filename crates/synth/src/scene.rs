@@ -3,7 +3,7 @@
 //! agents' shapes at that time in a small BVH of their own.
 
 use crate::agents::Agent;
-use crate::bvh::Bvh;
+use crate::bvh::{Bvh, Candidate, Cone};
 use crate::geometry::{Ray, ShapeHit, V3};
 use crate::materials::{ground_surface, Conditions, Surface};
 use crate::objects::{AgentState, Primitive, UprightBox};
@@ -81,6 +81,33 @@ impl Hit<'_> {
     }
 }
 
+/// What the rays of one cone may meet, per hierarchy: `None` where there
+/// are too many and the hierarchy is used.
+#[derive(Clone, Copy, Debug, Default)]
+struct ConeCandidates<'a> {
+    statics: Option<&'a [Candidate]>,
+    dynamic: Option<&'a [Candidate]>,
+}
+
+/// A cone holding more than this many shapes of one hierarchy (a tile
+/// looking down a long street) traces that hierarchy per ray.
+pub const MAX_CONE_CANDIDATES: usize = 48;
+
+/// Buffers of [`FrameScene::cast_cone`], kept from cone to cone.
+#[derive(Default)]
+pub struct ConeBuffers {
+    statics: Vec<Candidate>,
+    dynamic: Vec<Candidate>,
+}
+
+/// What parallel rays from a small region (a tile's shadow rays) may meet,
+/// per hierarchy: `None` where the hierarchy is used.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SweepCandidates<'a> {
+    pub statics: Option<&'a [u32]>,
+    pub dynamic: Option<&'a [u32]>,
+}
+
 pub struct FrameScene<'w> {
     pub world: &'w World,
     pub dynamic: Bvh<Primitive>,
@@ -110,9 +137,70 @@ impl<'w> FrameScene<'w> {
 
     /// The nearest surface a ray meets before `t_max`.
     pub fn cast(&self, ray: &Ray, t_max: f32) -> Option<Hit<'_>> {
+        let ground = self.world.roads.intersect_ground(ray, t_max);
+        self.cast_beyond_ground(ray, t_max, ground, None)
+    }
+
+    /// [`cast`](Self::cast) for rays from one origin, all inside the cone
+    /// of `corners` widened by `slack` (see [`Cone::new`]): the scenery the
+    /// cone may meet before the farthest ground hit is gathered once, and
+    /// each ray tests only that, nearest first. Without corners, each ray
+    /// is cast alone.
+    pub fn cast_cone(
+        &self,
+        rays: &[Ray],
+        corners: Option<[V3; 4]>,
+        slack: f32,
+        t_max: f32,
+        buffers: &mut ConeBuffers,
+    ) -> Vec<Option<Hit<'_>>> {
+        let roads = &self.world.roads;
+        let under_origin = rays
+            .first()
+            .map_or(0.0, |r| roads.height(r.origin.x, r.origin.y).0);
+        let grounds: Vec<_> = rays
+            .iter()
+            .map(|ray| roads.intersect_ground_from(ray, t_max, under_origin))
+            .collect();
+        let lists = match (corners, rays.first()) {
+            (Some(corners), Some(first)) => {
+                let far = grounds
+                    .iter()
+                    .fold(0.0f32, |far, g| far.max(g.map_or(t_max, |g| g.0)));
+                let cone = Cone::new(first.origin, corners, slack, far);
+                let max = MAX_CONE_CANDIDATES;
+                let statics = self
+                    .world
+                    .statics
+                    .cone_candidates(&cone, max, &mut buffers.statics);
+                let dynamic = self
+                    .dynamic
+                    .cone_candidates(&cone, max, &mut buffers.dynamic);
+                Some(ConeCandidates {
+                    statics: statics.then_some(&buffers.statics[..]),
+                    dynamic: dynamic.then_some(&buffers.dynamic[..]),
+                })
+            }
+            _ => None,
+        };
+        rays.iter()
+            .zip(grounds)
+            .map(|(ray, ground)| self.cast_beyond_ground(ray, t_max, ground, lists.as_ref()))
+            .collect()
+    }
+
+    /// [`cast`](Self::cast) for a ray whose ground hit is known, among a
+    /// cone's candidates where they are given.
+    fn cast_beyond_ground(
+        &self,
+        ray: &Ray,
+        t_max: f32,
+        ground: Option<(f32, [f32; 2])>,
+        cone: Option<&ConeCandidates>,
+    ) -> Option<Hit<'_>> {
         let mut best: Option<Hit> = None;
         let mut limit = t_max;
-        if let Some((t, g)) = self.world.roads.intersect_ground(ray, limit) {
+        if let Some((t, g)) = ground {
             limit = t;
             let point = ray.at(t);
             best = Some(Hit {
@@ -122,8 +210,13 @@ impl<'w> FrameScene<'w> {
                 kind: HitKind::Ground(None),
             });
         }
-        for bvh in [&self.world.statics, &self.dynamic] {
-            if let Some((prim, hit)) = bvh.closest(ray, limit) {
+        let lists = cone.map_or([None, None], |c| [c.statics, c.dynamic]);
+        for (bvh, list) in [&self.world.statics, &self.dynamic].into_iter().zip(lists) {
+            let found = match list {
+                Some(candidates) => bvh.closest_among(candidates, ray, limit),
+                None => bvh.closest(ray, limit),
+            };
+            if let Some((prim, hit)) = found {
                 limit = hit.t;
                 best = Some(Hit {
                     t: hit.t,
@@ -148,6 +241,20 @@ impl<'w> FrameScene<'w> {
     /// Whether anything but the ground blocks the ray before `t_max`.
     pub fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
         self.world.statics.any(ray, t_max) || self.dynamic.any(ray, t_max)
+    }
+
+    /// [`occluded`](Self::occluded) among a sweep's candidates where they
+    /// are given.
+    pub fn occluded_among(&self, ray: &Ray, t_max: f32, sweep: &SweepCandidates) -> bool {
+        let statics = &self.world.statics;
+        let dynamic = &self.dynamic;
+        sweep.statics.map_or_else(
+            || statics.any(ray, t_max),
+            |c| statics.any_among(c, ray, t_max),
+        ) || sweep.dynamic.map_or_else(
+            || dynamic.any(ray, t_max),
+            |c| dynamic.any_among(c, ray, t_max),
+        )
     }
 
     /// Whether a static or a moving object stands on the ground at (x, y)

@@ -149,7 +149,7 @@ impl<'c> SequenceRenderer<'c> {
             for signal in &plan.signals {
                 layout.primitives.extend(signal.fixture());
             }
-            layout.roads.paint = plan.paint;
+            layout.roads.set_paint(plan.paint);
             signals = plan.signals;
             expert = Some(drive.records);
             expert_knowledge = Some(ExpertKnowledge {
