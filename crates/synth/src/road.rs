@@ -20,7 +20,10 @@ const NEWTON_STEPS: usize = 5;
 /// with distance.
 const MARCH_STEP_M: f32 = 0.5;
 const MARCH_GROWTH: f32 = 0.05;
-const BISECTIONS: usize = 24;
+/// At most this many steps narrow a crossing the march found.
+const REFINE_STEPS: usize = 24;
+/// A refined crossing is this close to the ground.
+const REFINE_TOLERANCE_M: f32 = 1e-3;
 /// How close to the ground a ray's hit must come.
 pub const GROUND_TOLERANCE_M: f32 = 0.01;
 /// How far beyond the roads the ground extends (the camera's far field).
@@ -225,8 +228,7 @@ impl Grid {
     /// The value at (x, y) of `values` given at the nodes, and its
     /// gradient, bilinear in each cell (clamped to the raster).
     fn bilinear(&self, values: &[f32], x: f32, y: f32) -> (f32, [f32; 2]) {
-        let fx = clamp_to((x - self.origin[0]) * self.per_metre, (self.nx - 2) as f32);
-        let fy = clamp_to((y - self.origin[1]) * self.per_metre, (self.ny - 2) as f32);
+        let (fx, fy) = self.raster_xy(x, y);
         let (ix, iy) = (fx as usize, fy as usize);
         let (tx, ty) = (fx - ix as f32, fy - iy as f32);
         let first = iy * self.nx + ix;
@@ -240,6 +242,15 @@ impl Grid {
         let gx = ((h10 - h00) * (1.0 - ty) + (h11 - h01) * ty) * self.per_metre;
         let gy = (top - bottom) * self.per_metre;
         (bottom + (top - bottom) * ty, [gx, gy])
+    }
+
+    /// (x, y) in cells from the first node, clamped to the cells between
+    /// nodes: its whole part is the cell [`bilinear`](Self::bilinear) uses.
+    fn raster_xy(&self, x: f32, y: f32) -> (f32, f32) {
+        (
+            clamp_to((x - self.origin[0]) * self.per_metre, (self.nx - 2) as f32),
+            clamp_to((y - self.origin[1]) * self.per_metre, (self.ny - 2) as f32),
+        )
     }
 
     fn node_xy(&self, ix: usize, iy: usize) -> (f32, f32) {
@@ -313,7 +324,17 @@ pub struct RoadNetwork {
     heights: Grid,
     height_values: Vec<f32>,
     max_height: f32,
+    /// The highest node of each block of [`CEILING_BLOCK`]^2 height cells:
+    /// no bilinear height in the block is above it.
+    ceilings: Vec<f32>,
+    ceiling_nx: usize,
 }
+
+/// Height cells per side of a block of the ground's ceiling raster.
+const CEILING_BLOCK: usize = 8;
+/// Above a block's ceiling by this much, a point is above the ground there,
+/// whatever the rounding of the bilinear blend.
+const CEILING_MARGIN_M: f32 = 1e-3;
 
 /// The ground as the driven road shapes it. Near the road, a Shepard blend
 /// of the heights of the road vertices around: it passes through each
@@ -601,6 +622,8 @@ impl RoadNetwork {
             heights,
             height_values: Vec::new(),
             max_height: f32::NEG_INFINITY,
+            ceilings: Vec::new(),
+            ceiling_nx: 0,
         };
         let h = &network.heights;
         network.height_values = (0..h.ny)
@@ -611,7 +634,54 @@ impl RoadNetwork {
             .height_values
             .iter()
             .fold(f32::NEG_INFINITY, |hi, &z| hi.max(z));
+        let (cells_x, cells_y) = (network.heights.nx - 1, network.heights.ny - 1);
+        network.ceiling_nx = cells_x.div_ceil(CEILING_BLOCK);
+        network.ceilings =
+            vec![f32::NEG_INFINITY; network.ceiling_nx * cells_y.div_ceil(CEILING_BLOCK)];
+        for iy in 0..cells_y {
+            for ix in 0..cells_x {
+                let at = |dx: usize, dy: usize| {
+                    network.height_values[(iy + dy) * network.heights.nx + ix + dx]
+                };
+                let top = at(0, 0).max(at(1, 0)).max(at(0, 1)).max(at(1, 1));
+                let block = (iy / CEILING_BLOCK) * network.ceiling_nx + ix / CEILING_BLOCK;
+                network.ceilings[block] = network.ceilings[block].max(top);
+            }
+        }
         network
+    }
+
+    /// How far along `ray` from `p = ray.at(t)` the ray is surely above the
+    /// ground: while it stays in the block of height cells under `p` and
+    /// above that block's ceiling. `None` where `p` is not above it.
+    fn clear_until(&self, ray: &Ray, t: f32, p: &V3) -> Option<f32> {
+        let (fx, fy) = self.heights.raster_xy(p.x, p.y);
+        let (bx, by) = (fx as usize / CEILING_BLOCK, fy as usize / CEILING_BLOCK);
+        let ceiling = self.ceilings[by * self.ceiling_nx + bx] + CEILING_MARGIN_M;
+        if p.z <= ceiling {
+            return None;
+        }
+        let side = CEILING_BLOCK as f32 * self.heights.cell;
+        let low = [
+            self.heights.origin[0] + bx as f32 * side,
+            self.heights.origin[1] + by as f32 * side,
+        ];
+        let mut leaves = (p.z - ceiling) / -ray.dir.z;
+        for (k, (at, dir)) in [(p.x, ray.dir.x), (p.y, ray.dir.y)].into_iter().enumerate() {
+            // Outside its block (clamped to the raster's edge): no skip.
+            if at < low[k] || at > low[k] + side {
+                return Some(t);
+            }
+            let exit = if dir > 0.0 {
+                (low[k] + side - at) / dir
+            } else if dir < 0.0 {
+                (low[k] - at) / dir
+            } else {
+                f32::INFINITY
+            };
+            leaves = leaves.min(exit);
+        }
+        Some(t + leaves - CEILING_MARGIN_M)
     }
 
     /// The best sample over `segments`: lowest zone first, then nearest.
@@ -764,20 +834,24 @@ impl RoadNetwork {
         } else {
             0.0
         };
+        let step = |lo: f32| (lo + MARCH_STEP_M + MARCH_GROWTH * lo).min(t_max);
         while lo < t_max {
-            let hi = (lo + MARCH_STEP_M + MARCH_GROWTH * lo).min(t_max);
-            if above(hi) <= 0.0 {
-                let (mut a, mut b) = (lo, hi);
-                for _ in 0..BISECTIONS {
-                    let mid = 0.5 * (a + b);
-                    if above(mid) > 0.0 {
-                        a = mid;
-                    } else {
-                        b = mid;
-                    }
+            let mut hi = step(lo);
+            // Most steps of a grazing ray are high above the ground there:
+            // the steps that are surely above it are taken without a look.
+            let p = ray.at(hi);
+            if let Some(clear) = self.clear_until(ray, hi, &p) {
+                while hi < t_max && step(hi) < clear {
+                    hi = step(hi);
                 }
-                let p = ray.at(b);
-                return Some((b, self.height(p.x, p.y).1));
+                lo = hi;
+                continue;
+            }
+            let below = above(hi);
+            if below <= 0.0 {
+                let t = refine_crossing(&above, (lo, above(lo)), (hi, below));
+                let p = ray.at(t);
+                return Some((t, self.height(p.x, p.y).1));
             }
             lo = hi;
         }
@@ -785,9 +859,79 @@ impl RoadNetwork {
     }
 }
 
+/// The crossing of `f` between `a` (above, f > 0) and `b` (at or below):
+/// regula falsi with the Illinois rule (halving the weight of an end kept
+/// twice), which needs a few steps where bisection needed two dozen, and a
+/// bisection wherever two steps did not halve the bracket (a steep face),
+/// until within [`REFINE_TOLERANCE_M`] of the ground; the end at or below
+/// it where it does not get there.
+fn refine_crossing(f: &impl Fn(f32) -> f32, a: (f32, f32), b: (f32, f32)) -> f32 {
+    let ((mut a, mut fa), (mut b, mut fb)) = (a, b);
+    let mut kept = 0i8;
+    let mut widths = [f32::INFINITY; 2];
+    for _ in 0..REFINE_STEPS {
+        let secant = b - fb * (b - a) / (fb - fa);
+        let slow = b - a > 0.5 * widths[1];
+        let t = if !slow && secant > a && secant < b {
+            secant
+        } else {
+            0.5 * (a + b)
+        };
+        widths = [b - a, widths[0]];
+        let ft = f(t);
+        if ft.abs() < REFINE_TOLERANCE_M {
+            return t;
+        }
+        if ft > 0.0 {
+            (a, fa) = (t, ft);
+            if kept > 0 {
+                fb *= 0.5;
+            }
+            kept = kept.max(0) + 1;
+        } else {
+            (b, fb) = (t, ft);
+            if kept < 0 {
+                fa *= 0.5;
+            }
+            kept = kept.min(0) - 1;
+        }
+    }
+    b
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn refined_crossings_lie_on_the_ground() {
+        // A bump, a steep face and a grazing approach.
+        type Height = fn(f32) -> f32;
+        let cases: [(Height, f32, f32); 3] = [
+            (|t| 2.0 - 0.02 * t - 0.3 * (t * 0.2).sin(), 0.0, 150.0),
+            (
+                |t| {
+                    if t < 40.0 {
+                        1.0
+                    } else {
+                        1.0 - 50.0 * (t - 40.0)
+                    }
+                },
+                0.0,
+                60.0,
+            ),
+            (|t| 0.5 - 1e-3 * t, 10.0, 900.0),
+        ];
+        for (f, a, b) in cases {
+            let t = refine_crossing(&f, (a, f(a)), (b, f(b)));
+            assert!(
+                f(t).abs() < REFINE_TOLERANCE_M || (f(t) <= 0.0 && f(t - 1e-3) > 0.0),
+                "{t} {}",
+                f(t)
+            );
+            assert!((a..=b).contains(&t));
+        }
+    }
 
     fn straight_climb() -> RoadNetwork {
         let pts: Vec<V3> = (0..=50)
