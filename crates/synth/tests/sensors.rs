@@ -72,6 +72,48 @@ fn luminance_contrast(output: &FrameOutput) -> f64 {
     total / f64::from((w - 1) * (h - 1))
 }
 
+/// The camera casts a tile's rays together (the scenery of the tile's cone
+/// gathered once): what each pixel sees must be what its ray cast alone
+/// meets, but for ties at silhouettes.
+#[test]
+fn tiled_rendering_sees_what_single_rays_see() {
+    let config = config(Light::Day, Weather::Clear, 0);
+    let (renderer, output) = frame(&config);
+    let scene = renderer.scene(FRAME);
+    let (rotation, translation) = fusenav_synth::camera::world_from_ego(renderer.pose(FRAME));
+    let camera = &renderer.camera;
+    let (width, height) = (camera.size.width as usize, camera.size.height as usize);
+    let origin = rotation * camera.ray(0.0, 0.0).origin + translation;
+    let (mut objects, mut mismatches) = (0, 0);
+    for v in 0..height {
+        for u in 0..width {
+            let ego_ray = camera.ray(u as f32, v as f32);
+            let ray = fusenav_synth::geometry::Ray {
+                origin,
+                dir: rotation * ego_ray.dir,
+            };
+            let (depth, id) = scene.cast(&ray, 600.0).map_or((f32::INFINITY, 0), |hit| {
+                (camera.depth_of(&ego_ray.at(hit.t)), hit.object())
+            });
+            let at = v * width + u;
+            let rendered = (output.render.depth_m[at], output.render.object_ids[at]);
+            objects += usize::from(id != 0);
+            let same_depth =
+                (rendered.0 - depth).abs() <= 1e-4 * depth.max(1.0) || rendered.0 == depth;
+            mismatches += usize::from(rendered.1 != id || !same_depth);
+        }
+    }
+    assert!(
+        objects > width * height / 10,
+        "only {objects} pixels see an object"
+    );
+    assert!(
+        mismatches * 2000 < width * height,
+        "{mismatches} of {} pixels differ",
+        width * height
+    );
+}
+
 #[test]
 fn rendered_depth_agrees_with_lidar_range() {
     let config = config(Light::Day, Weather::Clear, 0);
