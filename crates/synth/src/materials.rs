@@ -274,7 +274,6 @@ pub fn ground_surface(
     y: f32,
     conditions: &Conditions,
 ) -> Surface {
-    let grain = texture_2d(3, x * 2.0, y * 2.0, 1.0);
     let fine = value_2d(5, x * 9.0, y * 9.0);
     let base = match sample {
         Some(s) if s.zone == Zone::Asphalt => {
@@ -285,6 +284,7 @@ pub fn ground_surface(
             if on_centre || on_edge || s.painted {
                 plain([0.55, 0.55, 0.52], 0.75)
             } else {
+                let grain = texture_2d(3, x * 2.0, y * 2.0, 1.0);
                 let wear = 0.8 + 0.25 * grain + 0.15 * fine;
                 Surface {
                     albedo: scale([0.085, 0.085, 0.09], wear),
