@@ -301,10 +301,7 @@ impl Cone {
     /// False only where no ray of the cone can meet `bounds`: the box lies
     /// beyond one side plane or beyond `far`.
     fn may_meet(&self, bounds: &Aabb) -> bool {
-        let gap = (bounds.min - self.origin)
-            .sup(&(self.origin - bounds.max))
-            .sup(&V3::zeros());
-        if gap.norm_squared() > self.far * self.far {
+        if bounds.distance_squared_to(&self.origin) > self.far * self.far {
             return false;
         }
         self.normals.iter().all(|n| {

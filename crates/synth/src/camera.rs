@@ -14,7 +14,7 @@ use crate::geometry::{Aabb, Ray, V3};
 use crate::light::Environment;
 use crate::materials::Rgb;
 use crate::noise::gaussian;
-use crate::scene::{ConeBuffers, FrameScene, Hit, SweepCandidates, MAX_CONE_CANDIDATES, NO_OBJECT};
+use crate::scene::{ConeBuffers, FrameScene, Hit, SweepBuffers, NO_OBJECT};
 use crate::weather::precipitation;
 
 /// Farther than this the camera sees sky.
@@ -223,8 +223,7 @@ struct Tile {
     rays: Vec<Ray>,
     ego_rays: Vec<Ray>,
     cone: ConeBuffers,
-    shadow_statics: Vec<u32>,
-    shadow_dynamic: Vec<u32>,
+    shadows: SweepBuffers,
     /// Colour, depth and object id per pixel, rows of [`TILE`].
     pixels: Vec<(Rgb, f32, u32)>,
 }
@@ -282,31 +281,9 @@ impl View<'_> {
                     max: r.origin,
                 })
             });
-        let sweep = if origins.min.x <= origins.max.x {
-            let statics = &self.scene.world.statics;
-            let dynamic = &self.scene.dynamic;
-            let max = MAX_CONE_CANDIDATES;
-            let whole_statics = statics.sweep_candidates(
-                &origins,
-                &env.sun_dir,
-                SHADOW_RANGE_M,
-                max,
-                &mut tile.shadow_statics,
-            );
-            let whole_dynamic = dynamic.sweep_candidates(
-                &origins,
-                &env.sun_dir,
-                SHADOW_RANGE_M,
-                max,
-                &mut tile.shadow_dynamic,
-            );
-            SweepCandidates {
-                statics: whole_statics.then_some(&tile.shadow_statics[..]),
-                dynamic: whole_dynamic.then_some(&tile.shadow_dynamic[..]),
-            }
-        } else {
-            SweepCandidates::default()
-        };
+        let sweep = self
+            .scene
+            .sweep(&origins, &env.sun_dir, SHADOW_RANGE_M, &mut tile.shadows);
         tile.pixels
             .resize(TILE * TILE, ([0.0; 3], f32::INFINITY, NO_OBJECT));
         for (k, ((ray, ego_ray), hit)) in tile.rays.iter().zip(&tile.ego_rays).zip(hits).enumerate()

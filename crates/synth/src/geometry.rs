@@ -53,7 +53,14 @@ impl Aabb {
 
     /// Distance from `p` to the nearest point of the box (0 inside).
     pub fn distance_to(&self, p: &V3) -> f32 {
-        (self.min - p).sup(&(p - self.max)).sup(&V3::zeros()).norm()
+        self.distance_squared_to(p).sqrt()
+    }
+
+    pub fn distance_squared_to(&self, p: &V3) -> f32 {
+        (self.min - p)
+            .sup(&(p - self.max))
+            .sup(&V3::zeros())
+            .norm_squared()
     }
 
     /// Entry distance of a ray into the box if it enters before `t_max`.

@@ -28,6 +28,9 @@ const MIN_RANGE_M: f32 = 1.5;
 const CHUNK: usize = 16;
 /// Chunks spanning more azimuth than this are cast ray by ray.
 const MAX_CHUNK_SPAN_RAD: f32 = 0.25;
+/// Slack on a chunk's cone beyond its chords' sag, in metres at one metre:
+/// far above the rounding of a firing's direction.
+const CHUNK_SLACK: f32 = 1e-4;
 
 /// Elevation (radians) of beam `i` of `beams`, top beam first.
 pub fn beam_elevation(i: usize, beams: usize) -> f32 {
@@ -74,7 +77,7 @@ pub fn scan(
     // by less than a span squared over eight.
     let span = std::f32::consts::TAU * (CHUNK - 1) as f32 / steps as f32;
     let cones = span < MAX_CHUNK_SPAN_RAD;
-    let pad = span * span / 8.0 + 1e-4;
+    let pad = span * span / 8.0 + CHUNK_SLACK;
     let rings: Vec<Vec<VeloPoint>> = (0..config.beams)
         .into_par_iter()
         .map(|beam| {
@@ -104,7 +107,13 @@ pub fn scan(
                     ]
                     .map(|(e, step)| rotation * direction(e, step))
                 });
-                let hits = scene.cast_cone(&rays, corners, 1e-4, config.max_range_m, &mut buffers);
+                let hits = scene.cast_cone(
+                    &rays,
+                    corners,
+                    CHUNK_SLACK,
+                    config.max_range_m,
+                    &mut buffers,
+                );
                 for ((step, dir), (ray, hit)) in chunk.zip(&dirs).zip(rays.iter().zip(hits)) {
                     let id = (beam * steps + step) as u64;
                     if let Some((range, intensity)) =

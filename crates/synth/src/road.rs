@@ -651,10 +651,11 @@ impl RoadNetwork {
         network
     }
 
-    /// How far along `ray` from `p = ray.at(t)` the ray is surely above the
-    /// ground: while it stays in the block of height cells under `p` and
-    /// above that block's ceiling. `None` where `p` is not above it.
-    fn clear_until(&self, ray: &Ray, t: f32, p: &V3) -> Option<f32> {
+    /// How far along `ray` from `ray.at(t)` the ray is surely above the
+    /// ground: while it stays in the block of height cells under that point
+    /// and above the block's ceiling. `None` where the point is not above it.
+    fn clear_until(&self, ray: &Ray, t: f32) -> Option<f32> {
+        let p = ray.at(t);
         let (fx, fy) = self.heights.raster_xy(p.x, p.y);
         let (bx, by) = (fx as usize / CEILING_BLOCK, fy as usize / CEILING_BLOCK);
         let ceiling = self.ceilings[by * self.ceiling_nx + bx] + CEILING_MARGIN_M;
@@ -774,7 +775,7 @@ impl RoadNetwork {
     /// gradient there: Newton steps on the height raster from the plane under
     /// the ray's origin, until within [`GROUND_TOLERANCE_M`]; where they do
     /// not converge (a crest, a kink of the raster), a march along the ray
-    /// and bisection of the first crossing.
+    /// and a refinement of the first crossing.
     pub fn intersect_ground(&self, ray: &Ray, t_max: f32) -> Option<(f32, [f32; 2])> {
         let ground_under_origin = self.height(ray.origin.x, ray.origin.y).0;
         self.intersect_ground_from(ray, t_max, ground_under_origin)
@@ -839,8 +840,7 @@ impl RoadNetwork {
             let mut hi = step(lo);
             // Most steps of a grazing ray are high above the ground there:
             // the steps that are surely above it are taken without a look.
-            let p = ray.at(hi);
-            if let Some(clear) = self.clear_until(ray, hi, &p) {
+            if let Some(clear) = self.clear_until(ray, hi) {
                 while hi < t_max && step(hi) < clear {
                     hi = step(hi);
                 }

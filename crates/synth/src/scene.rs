@@ -4,7 +4,7 @@
 
 use crate::agents::Agent;
 use crate::bvh::{Bvh, Candidate, Cone};
-use crate::geometry::{Ray, ShapeHit, V3};
+use crate::geometry::{Aabb, Ray, ShapeHit, V3};
 use crate::materials::{ground_surface, Conditions, Surface};
 use crate::objects::{AgentState, Primitive, UprightBox};
 use crate::road::{RoadNetwork, RoadSample};
@@ -89,9 +89,9 @@ struct ConeCandidates<'a> {
     dynamic: Option<&'a [Candidate]>,
 }
 
-/// A cone holding more than this many shapes of one hierarchy (a tile
-/// looking down a long street) traces that hierarchy per ray.
-pub const MAX_CONE_CANDIDATES: usize = 48;
+/// A cone or sweep meeting more than this many shapes of one hierarchy (a
+/// tile looking down a long street) traces that hierarchy per ray.
+const MAX_CONE_CANDIDATES: usize = 48;
 
 /// Buffers of [`FrameScene::cast_cone`], kept from cone to cone.
 #[derive(Default)]
@@ -104,8 +104,15 @@ pub struct ConeBuffers {
 /// per hierarchy: `None` where the hierarchy is used.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct SweepCandidates<'a> {
-    pub statics: Option<&'a [u32]>,
-    pub dynamic: Option<&'a [u32]>,
+    statics: Option<&'a [u32]>,
+    dynamic: Option<&'a [u32]>,
+}
+
+/// Buffers of [`FrameScene::sweep`], kept from sweep to sweep.
+#[derive(Default)]
+pub struct SweepBuffers {
+    statics: Vec<u32>,
+    dynamic: Vec<u32>,
 }
 
 pub struct FrameScene<'w> {
@@ -241,6 +248,33 @@ impl<'w> FrameScene<'w> {
     /// Whether anything but the ground blocks the ray before `t_max`.
     pub fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
         self.world.statics.any(ray, t_max) || self.dynamic.any(ray, t_max)
+    }
+
+    /// What rays along `dir` from any point of `origins` may meet before
+    /// `t_max`, gathered once for [`occluded_among`](Self::occluded_among);
+    /// nothing gathered where `origins` is empty.
+    pub fn sweep<'b>(
+        &self,
+        origins: &Aabb,
+        dir: &V3,
+        t_max: f32,
+        buffers: &'b mut SweepBuffers,
+    ) -> SweepCandidates<'b> {
+        if origins.min.x > origins.max.x {
+            return SweepCandidates::default();
+        }
+        let max = MAX_CONE_CANDIDATES;
+        let statics =
+            self.world
+                .statics
+                .sweep_candidates(origins, dir, t_max, max, &mut buffers.statics);
+        let dynamic = self
+            .dynamic
+            .sweep_candidates(origins, dir, t_max, max, &mut buffers.dynamic);
+        SweepCandidates {
+            statics: statics.then_some(&buffers.statics[..]),
+            dynamic: dynamic.then_some(&buffers.dynamic[..]),
+        }
     }
 
     /// [`occluded`](Self::occluded) among a sweep's candidates where they
