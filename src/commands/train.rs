@@ -1,4 +1,5 @@
 use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 use anyhow::Context;
 use burn::prelude::Device;
@@ -73,15 +74,30 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         ProgressStyle::with_template("epoch {prefix} {bar:30} {pos}/{len} {msg} {elapsed}")
             .expect("valid template"),
     );
+    // Where no terminal shows the bar (a run under nohup), a plain line a
+    // minute says how the run goes.
+    let mut last_line = Instant::now();
     let report = train(&config, &options, &mut |p: &StepProgress| {
+        let status = format!(
+            "loss {:.3} lr {:.2e} {:.1} samples/s",
+            p.loss, p.learning_rate, p.samples_per_sec
+        );
+        let epoch_done = p.step_in_epoch == p.steps_in_epoch;
+        if bar.is_hidden() {
+            if epoch_done || last_line.elapsed().as_secs() >= 60 {
+                eprintln!(
+                    "epoch {} step {}/{} {status}",
+                    p.epoch, p.step_in_epoch, p.steps_in_epoch
+                );
+                last_line = Instant::now();
+            }
+            return;
+        }
         bar.set_prefix(p.epoch.to_string());
         bar.set_length(p.steps_in_epoch as u64);
         bar.set_position(p.step_in_epoch as u64);
-        bar.set_message(format!(
-            "loss {:.3} lr {:.2e} {:.1} samples/s",
-            p.loss, p.learning_rate, p.samples_per_sec
-        ));
-        if p.step_in_epoch == p.steps_in_epoch {
+        bar.set_message(status);
+        if epoch_done {
             bar.println(format!("epoch {} trained: loss {:.3}", p.epoch, p.loss));
         }
     })?;

@@ -203,9 +203,12 @@ impl Network {
             serde_json::to_vec_pretty(&self.info()).map_err(|e| checkpoint_error(&info_path, e))?;
         fusenav_core::atomic::write(&info_path, &json)
             .map_err(|e| checkpoint_error(&info_path, e))?;
-        match self {
-            Network::Fusion { model, config, .. } => checkpoint::save(model, config, dir),
-            Network::Transfuser { model, config } => checkpoint::save(model, config, dir),
+        // burn 0.22's batch norm keeps a training step's update of its running
+        // statistics aside until they are synchronised, and a record does not
+        // synchronise them: `valid` does, so what is saved is what validation uses.
+        match self.valid() {
+            Network::Fusion { model, config, .. } => checkpoint::save(&model, &config, dir),
+            Network::Transfuser { model, config } => checkpoint::save(&model, &config, dir),
         }
     }
 

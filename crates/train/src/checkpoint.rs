@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{checkpoint, io, TrainError};
 use crate::log::EpochLog;
 
-/// Where the loop stands after an epoch.
+/// Where the loop stands after an epoch, or within one.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct State {
     pub next_epoch: usize,
@@ -21,6 +21,22 @@ pub struct State {
     pub best_epoch: Option<usize>,
     pub epochs_since_best: usize,
     pub history: Vec<EpochLog>,
+    /// The sums so far of epoch `next_epoch` where the checkpoint was
+    /// taken within it.
+    #[serde(default)]
+    pub epoch_in_progress: Option<EpochTotals>,
+}
+
+/// The sums of an epoch's training.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct EpochTotals {
+    /// Weighted total, then each part, summed over samples.
+    pub sums: Vec<f64>,
+    pub samples: usize,
+    pub steps: usize,
+    pub learning_rate: f64,
+    pub waited_secs: f64,
+    pub train_secs: f64,
 }
 
 const STATE_FILE: &str = "state.json";

@@ -114,6 +114,10 @@ pub struct Recipe {
     pub workers: usize,
     /// A wall-clock budget: no new epoch starts after it.
     pub time_budget_minutes: Option<f64>,
+    /// Within an epoch, checkpoint the run at most this many minutes
+    /// apart, so that a stopped run loses at most that much (0: after
+    /// every step).
+    pub checkpoint_minutes: f64,
     /// Shuffle blocks of this many consecutive samples, some at a time
     /// (1: a plain shuffle): a dataset larger than the page cache is then
     /// read from disk about once an epoch rather than a dozen times.
@@ -137,6 +141,7 @@ impl Default for Recipe {
             seed: 2024,
             workers: 2,
             time_budget_minutes: None,
+            checkpoint_minutes: 5.0,
             shuffle_block: 1,
             max_train_samples: None,
             max_val_samples: None,

@@ -1,8 +1,9 @@
 //! The training loop: epochs over a seeded order of the training samples,
 //! prepared on loader threads; Adam with warm-up + cosine annealing,
 //! gradient clipping and weight decay; validation each epoch (loss, NA, ADE,
-//! LP@1); atomic checkpoints of the last and the best epoch; resumption with
-//! the same optimiser state, schedule position and data order; early
+//! LP@1); atomic checkpoints of the last and the best epoch, and of the
+//! run every few minutes within an epoch; resumption with the same
+//! optimiser state, schedule position, data order and random draws; early
 //! stopping; a stop with a clear message on a non-finite loss.
 //!
 //! Run folder: `config.toml`, `metrics.jsonl` (one line an epoch), `curves.png`,
@@ -26,7 +27,7 @@ use rand::{Rng, SeedableRng};
 use serde::Serialize;
 
 use crate::batch::{prepare, MotionCache, Prepared};
-use crate::checkpoint::{load_checkpoint, replace_dir, save_checkpoint, State};
+use crate::checkpoint::{load_checkpoint, replace_dir, save_checkpoint, EpochTotals, State};
 use crate::config::TrainConfig;
 use crate::error::{checkpoint, io, TrainError};
 use crate::log::{write_curves, write_metrics, EpochLog};
@@ -49,8 +50,9 @@ pub struct TrainOptions {
     /// and the gradients are summed on `device` (batch norm statistics stay
     /// per device, as in PyTorch's DDP without SyncBatchNorm).
     pub replicas: Vec<Device>,
-    /// Stop after this many optimiser steps of this process, without a
-    /// checkpoint of the unfinished epoch: a crash, for tests.
+    /// Stop after this many optimiser steps of this process, as a crash
+    /// would (the last checkpoint is the last one the recipe's
+    /// `checkpoint_minutes` wrote): for tests.
     pub stop_after_steps: Option<usize>,
 }
 
@@ -290,35 +292,26 @@ struct Run<'a> {
     motions: Arc<MotionCache>,
 }
 
-/// The sums of an epoch's training.
-struct EpochTotals {
-    /// Weighted total, then each part, summed over samples.
-    sums: [f64; LOSS_PARTS + 1],
-    samples: usize,
-    steps: usize,
-    learning_rate: f64,
-    waited_secs: f64,
-    train_secs: f64,
-}
-
 impl Run<'_> {
-    /// The loader of an epoch's samples: loaded, augmented and prepared on
-    /// worker threads, in a seeded order.
+    /// The loader of an epoch's samples from position `start` of its order:
+    /// loaded, augmented and prepared on worker threads.
     fn loader(
         &self,
         train_set: &Arc<SampleSet>,
         epoch: usize,
+        start: usize,
         steps: usize,
         preprocess: PreprocessConfig,
     ) -> Loader<Result<Prepared, String>> {
         let recipe = &self.config.recipe;
-        let order = epoch_order(
+        let mut order = epoch_order(
             train_set.len(),
             recipe.max_train_samples,
             recipe.seed,
             epoch,
             recipe.shuffle_block,
         );
+        order.drain(..start.min(order.len()));
         let (set, augment_config, seed) =
             (train_set.clone(), self.config.augment.clone(), recipe.seed);
         let motions = self.motions.clone();
@@ -327,6 +320,7 @@ impl Run<'_> {
             recipe.workers,
             2 * recipe.batch_size,
             move |position, index| {
+                let position = start + position;
                 let mut sample = set.load(index).map_err(|e| e.to_string())?;
                 motions.fill(&set, index, &mut sample);
                 let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(
@@ -357,29 +351,21 @@ impl Run<'_> {
         progress: &mut dyn FnMut(&StepProgress),
     ) -> Result<(Network, EpochTotals), TrainError> {
         let recipe = &self.config.recipe;
-        // Dropout and the like draw from the device's generator: seeding it
-        // per epoch makes a resumed epoch draw what the original drew.
-        for (i, d) in std::iter::once(&self.device)
-            .chain(&self.replicas)
-            .enumerate()
-        {
-            d.seed(recipe.seed.wrapping_add(epoch as u64 + 1) ^ ((i as u64) << 48));
-        }
         let started = Instant::now();
+        let mut totals = state.epoch_in_progress.take().unwrap_or(EpochTotals {
+            sums: vec![0.0; LOSS_PARTS + 1],
+            learning_rate: recipe.learning_rate,
+            ..EpochTotals::default()
+        });
+        let (waited_before, trained_before) = (totals.waited_secs, totals.train_secs);
         let mut loader = self.loader(
             train_set,
             epoch,
+            totals.samples,
             network.steps(),
             network.preprocess_config(),
         );
-        let mut totals = EpochTotals {
-            sums: [0.0; LOSS_PARTS + 1],
-            samples: 0,
-            steps: 0,
-            learning_rate: recipe.learning_rate,
-            waited_secs: 0.0,
-            train_secs: 0.0,
-        };
+        let mut last_checkpoint = Instant::now();
         loop {
             let batch: Vec<Prepared> = loader
                 .by_ref()
@@ -390,6 +376,14 @@ impl Run<'_> {
                 break;
             }
             let step_started = Instant::now();
+            // Dropout and the like draw from the device's generator: seeding
+            // it per step makes a resumed run draw what the original drew.
+            for (i, d) in std::iter::once(&self.device)
+                .chain(&self.replicas)
+                .enumerate()
+            {
+                d.seed(recipe.seed.wrapping_add(state.global_step as u64 + 1) ^ ((i as u64) << 48));
+            }
             let size = batch.len();
             let (value, parts, grads) = batch_gradients(
                 &network,
@@ -431,6 +425,14 @@ impl Run<'_> {
                 learning_rate: lr,
                 samples_per_sec: size as f64 / step_started.elapsed().as_secs_f64().max(1e-9),
             });
+            if last_checkpoint.elapsed().as_secs_f64() >= recipe.checkpoint_minutes * 60.0 {
+                totals.waited_secs = waited_before + loader.waited().as_secs_f64();
+                totals.train_secs = trained_before + started.elapsed().as_secs_f64();
+                state.epoch_in_progress = Some(totals.clone());
+                save_checkpoint(&self.last_dir, &network, optim, state)?;
+                state.epoch_in_progress = None;
+                last_checkpoint = Instant::now();
+            }
             if self
                 .options
                 .stop_after_steps
@@ -441,8 +443,8 @@ impl Run<'_> {
                 });
             }
         }
-        totals.waited_secs = loader.waited().as_secs_f64();
-        totals.train_secs = started.elapsed().as_secs_f64();
+        totals.waited_secs = waited_before + loader.waited().as_secs_f64();
+        totals.train_secs = trained_before + started.elapsed().as_secs_f64();
         Ok((network, totals))
     }
 

@@ -1,5 +1,6 @@
 //! Training on a tiny generated dataset: the loss falls, a run killed
-//! mid-epoch resumes to the same curve as an uninterrupted one, a
+//! mid-epoch resumes to the same curve as an uninterrupted one (from the
+//! epoch's start or from a checkpoint within it), a
 //! non-finite loss stops the run naming the step and keeps the checkpoint.
 
 mod common;
@@ -75,24 +76,53 @@ fn resumed_run_matches_an_uninterrupted_one() {
     assert_eq!(read_metrics(&killed).unwrap().len(), 1);
     train(&config, &options(&killed, true, None), &mut |_| {}).unwrap();
 
-    let (a, b) = (
-        read_metrics(&whole).unwrap(),
-        read_metrics(&killed).unwrap(),
-    );
-    assert_eq!(a.len(), b.len());
-    for (x, y) in a.iter().zip(&b) {
-        assert!(
-            (x.train_loss - y.train_loss).abs() < 1e-5,
-            "{} vs {}",
-            x.train_loss,
-            y.train_loss
-        );
-        assert!(
-            (x.val_loss - y.val_loss).abs() < 1e-5,
-            "{} vs {}",
-            x.val_loss,
-            y.val_loss
-        );
+    // Killed two steps into the second epoch by a run that checkpoints
+    // after every step: it resumes from within the epoch.
+    let mut every_step = config.clone();
+    every_step.recipe.checkpoint_minutes = 0.0;
+    let killed_within = dir.path().join("killed_within");
+    train(
+        &every_step,
+        &options(&killed_within, false, Some(steps_per_epoch + 2)),
+        &mut |_| {},
+    )
+    .unwrap_err();
+    let state: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(killed_within.join("checkpoints/last/state.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(state["next_epoch"], 1);
+    assert_eq!(state["epoch_in_progress"]["steps"], 2, "{state}");
+    train(
+        &every_step,
+        &options(&killed_within, true, None),
+        &mut |_| {},
+    )
+    .unwrap();
+
+    let a = read_metrics(&whole).unwrap();
+    for resumed in [&killed, &killed_within] {
+        let b = read_metrics(resumed).unwrap();
+        assert_eq!(a.len(), b.len());
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!(x.steps, y.steps);
+            assert!(
+                (x.train_loss - y.train_loss).abs() < 1e-5,
+                "{}, epoch {}: {} vs {}",
+                resumed.display(),
+                x.epoch,
+                x.train_loss,
+                y.train_loss
+            );
+            assert!(
+                (x.val_loss - y.val_loss).abs() < 1e-5,
+                "{}, epoch {}: {} vs {}",
+                resumed.display(),
+                x.epoch,
+                x.val_loss,
+                y.val_loss
+            );
+        }
     }
     // Learning happens: the loss on the fixed validation samples ends below
     // that of the network trained at a rate of 0 (the training loss, over
