@@ -33,12 +33,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let default = RegistrationConfig::default();
     let setting = |range: f32, target: f32, source: f32| RegistrationConfig {
         max_range_m: range,
+        dense_max_range_m: range,
         target_voxel_m: target,
         source_voxel_m: source,
         ..default.clone()
     };
     let settings = [
         ("default", default.clone()),
+        ("range 40 m", setting(40.0, 1.0, 1.5)),
         ("range 80 m", setting(80.0, 1.0, 1.5)),
         ("voxels 0.5 / 1.0 m", setting(40.0, 0.5, 1.0)),
         ("range 80 m, voxels 0.5 / 1.0 m", setting(80.0, 0.5, 1.0)),

@@ -22,7 +22,12 @@ use crate::grid::Xyz;
 pub struct RegistrationConfig {
     /// Nearer returns are the ego vehicle's own body.
     pub min_range_m: f32,
+    /// The crop of a sparse scan (fewer than `dense_scan_points`): far
+    /// returns lie metres apart there and match poorly.
     pub max_range_m: f32,
+    /// The crop of a dense scan, whose far returns hold the heading better.
+    pub dense_max_range_m: f32,
+    pub dense_scan_points: usize,
     /// One point per voxel of the previous scan (the map).
     pub target_voxel_m: f32,
     /// One point per voxel of the current scan; coarser, as in KISS-ICP.
@@ -36,13 +41,28 @@ pub struct RegistrationConfig {
     pub min_inliers: usize,
 }
 
+impl RegistrationConfig {
+    /// The crop of a scan of `points` points.
+    pub fn range_for(&self, points: usize) -> f32 {
+        if points >= self.dense_scan_points {
+            self.dense_max_range_m
+        } else {
+            self.max_range_m
+        }
+    }
+}
+
 impl Default for RegistrationConfig {
     fn default() -> Self {
         Self {
             min_range_m: 2.5,
             // 80 m holds the heading better on 64-beam scans but worse on
-            // sparse ones (bench/README.md, Design measurements).
+            // sparse ones (bench/README.md, Design measurements): a 64-beam
+            // scan holds about 120,000 points, a 16-beam one 28,000, the
+            // tests' sparse 16 x 256 one 4,096.
             max_range_m: 40.0,
+            dense_max_range_m: 80.0,
+            dense_scan_points: 16_384,
             target_voxel_m: 1.0,
             source_voxel_m: 1.5,
             max_correspondence_m: 2.0,
@@ -196,10 +216,11 @@ pub struct DownsampledScan {
 impl DownsampledScan {
     /// The first point of each occupied voxel, within the configured ranges.
     pub fn new(scan: &[VeloPoint], config: &RegistrationConfig) -> Self {
-        let (near2, far2) = (config.min_range_m.powi(2), config.max_range_m.powi(2));
+        let max_range_m = config.range_for(scan.len());
+        let (near2, far2) = (config.min_range_m.powi(2), max_range_m.powi(2));
         let capacity = scan.len() / 8;
-        let mut target_voxels = VoxelSet::new(config.target_voxel_m, config.max_range_m, capacity);
-        let mut source_voxels = VoxelSet::new(config.source_voxel_m, config.max_range_m, capacity);
+        let mut target_voxels = VoxelSet::new(config.target_voxel_m, max_range_m, capacity);
+        let mut source_voxels = VoxelSet::new(config.source_voxel_m, max_range_m, capacity);
         let (mut target, mut source) = (Vec::new(), Vec::new());
         for p in scan {
             let p = p.xyz();
@@ -456,6 +477,32 @@ mod tests {
                 }
             })
             .collect()
+    }
+
+    #[test]
+    fn a_dense_scan_keeps_its_far_returns_and_a_sparse_one_drops_them() {
+        let config = RegistrationConfig::default();
+        let scan = |points: usize| -> Vec<VeloPoint> {
+            (0..points)
+                .map(|i| VeloPoint {
+                    // Every return 60-64 m out, on a wall ahead.
+                    x: 60.0,
+                    y: (i % 16) as f32 * 2.0 - 16.0,
+                    z: (i / 16 % 16) as f32 * 0.5,
+                    reflectance: 0.5,
+                })
+                .collect()
+        };
+        let far = |points: usize| {
+            let downsampled = DownsampledScan::new(&scan(points), &config);
+            downsampled.source.len()
+        };
+        assert_eq!(
+            far(config.dense_scan_points - 1),
+            0,
+            "sparse: cropped at 40 m"
+        );
+        assert!(far(config.dense_scan_points) > 16, "dense: kept to 80 m");
     }
 
     #[test]
