@@ -37,6 +37,10 @@ pub struct TrainArgs {
     /// train peers with the same budget.
     #[arg(long)]
     max_epochs: Option<usize>,
+    /// The seed (overrides the config's `recipe.seed`): the same model and
+    /// budget again, for the spread over seeds.
+    #[arg(long)]
+    seed: Option<u64>,
     // The first device trains; each further one takes a share of every batch.
     #[command(flatten)]
     device: DeviceArg,
@@ -61,6 +65,9 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         super::resolve(&config.dataset.root).context("finding the dataset root")?;
     if let Some(max_epochs) = args.max_epochs {
         config.recipe.max_epochs = max_epochs;
+    }
+    if let Some(seed) = args.seed {
+        config.recipe.seed = seed;
     }
     let options = TrainOptions {
         run_dir: run_dir(&args.config, args.run),

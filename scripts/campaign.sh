@@ -1,0 +1,89 @@
+#!/usr/bin/env bash
+# The comparison campaign of issue 15: every model of Table I and of the
+# ablation trained from scratch on the default generated dataset (data/synth)
+# with the same recipe and budget (its config's), one run at a time: two
+# trainings on 2 cores halve each other. A run resumes where it stopped, from
+# runs/NAME or, on a fresh machine, from what `keep` committed to models/NAME.
+#
+#   scripts/campaign.sh [train]   train the queue in order, skipping finished runs
+#   scripts/campaign.sh keep      copy each run's best epoch to models/NAME with its
+#                                 metrics.jsonl and curves.png, and an unfinished
+#                                 run's last checkpoint to models/NAME/resume
+#
+# FUSENAV names the binary (default target/release/fusenav).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bin=${FUSENAV:-target/release/fusenav}
+
+# name, config, seed; the full model three times for the spread over seeds.
+queue=(
+  "lidar-only train_lidar_only 2024"
+  "camera-only train_camera_only 2024"
+  "transfuser train_transfuser 2024"
+  "full-seed2024 train_full 2024"
+  "full-seed1 train_full 1"
+  "full-seed2 train_full 2"
+  "no-transformer train_no_transformer 2024"
+  "plain-pointnet train_plain_pointnet 2024"
+  "fixed-fusion train_fixed_fusion 2024"
+  "no-temporal train_no_temporal 2024"
+)
+model_files=(config.json model.bpk network.json)
+
+# True when the run at $1 has trained every epoch of its budget.
+finished() {
+  local state=$1/checkpoints/last/state.json config=$1/config.toml
+  [ -f "$state" ] && [ -f "$config" ] || return 1
+  local next max
+  next=$(grep -o '"next_epoch": *[0-9]*' "$state" | grep -o '[0-9]*$')
+  max=$(grep -o '^max_epochs = [0-9]*' "$config" | grep -o '[0-9]*$')
+  [ "$next" -ge "$max" ] && ! grep -q '"epoch_in_progress": *{' "$state"
+}
+
+train() {
+  mkdir -p runs
+  exec 9>runs/campaign.lock
+  flock -n 9 || { echo "a campaign is already training (runs/campaign.lock)" >&2; exit 1; }
+  [ -x "$bin" ] || cargo build --release --locked
+  for entry in "${queue[@]}"; do
+    read -r name config seed <<<"$entry"
+    local run=runs/$name
+    if [ ! -d "$run/checkpoints/last" ] && [ -d "models/$name/resume" ]; then
+      mkdir -p "$run/checkpoints/best"
+      cp -r "models/$name/resume" "$run/checkpoints/last"
+      for f in "${model_files[@]}"; do cp "models/$name/$f" "$run/checkpoints/best/"; done
+      cp "models/$name/metrics.jsonl" "$run/"
+    fi
+    if finished "$run"; then
+      continue
+    fi
+    local resume=()
+    [ -d "$run/checkpoints/last" ] && resume=(--resume)
+    echo "$(date -u +%FT%TZ) $name: training" >&2
+    "$bin" train --config "configs/$config.toml" --run "$run" --seed "$seed" "${resume[@]}" \
+      >>"$run.log" 2>&1
+  done
+}
+
+keep() {
+  for entry in "${queue[@]}"; do
+    read -r name _ _ <<<"$entry"
+    local run=runs/$name model=models/$name
+    [ -d "$run/checkpoints/best" ] || continue
+    mkdir -p "$model"
+    for f in "${model_files[@]}"; do cp "$run/checkpoints/best/$f" "$model/"; done
+    cp "$run/metrics.jsonl" "$run/curves.png" "$model/"
+    rm -rf "$model/resume"
+    if ! finished "$run"; then
+      mkdir -p "$model/resume"
+      cp "$run"/checkpoints/last/* "$model/resume/"
+    fi
+    echo "kept $run in $model" >&2
+  done
+}
+
+case ${1:-train} in
+  train) train ;;
+  keep) keep ;;
+  *) echo "usage: scripts/campaign.sh [train|keep]" >&2; exit 2 ;;
+esac
