@@ -85,6 +85,9 @@ pub struct SampleSet {
     window: WindowConfig,
     sequences: Vec<SequenceData>,
     samples: Vec<Sample>,
+    /// False for a model without a camera: its samples' images are left
+    /// unread (decoding them was a fifth of a LiDAR-only training's time).
+    reads_images: bool,
 }
 
 /// The last frames of recorded drives whose records carry the expert's
@@ -174,7 +177,17 @@ impl SampleSet {
             window,
             sequences,
             samples,
+            reads_images: true,
         })
+    }
+
+    /// The same samples, loaded without their images (each frame's camera
+    /// missing): for a model that has no camera.
+    pub fn without_images(self) -> Self {
+        Self {
+            reads_images: false,
+            ..self
+        }
     }
 
     pub fn part(&self) -> Part {
@@ -247,7 +260,7 @@ impl SampleSet {
                 Ok(FrameData {
                     index: k,
                     stamp_secs: seq.times.secs[k],
-                    image: if in_window {
+                    image: if in_window && self.reads_images {
                         seq.read_image(k.saturating_sub(camera_delay))?
                     } else {
                         Observation::Missing

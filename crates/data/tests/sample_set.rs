@@ -138,6 +138,22 @@ fn delayed_loads_read_the_late_stream_and_only_it() {
 }
 
 #[test]
+fn a_set_without_images_loads_the_same_samples_with_the_camera_missing() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = build(dir.path());
+    let (with, without) = (open(&seq), open(&seq).without_images());
+    let (a, b) = (with.load(3).unwrap(), without.load(3).unwrap());
+    assert!(a.history.iter().any(|f| f.image.present().is_some()));
+    for (x, y) in a.history.iter().zip(&b.history) {
+        assert!(y.image.present().is_none(), "frame {}", y.index);
+        assert_eq!(x.scan, y.scan);
+        assert_eq!(x.projection, y.projection);
+    }
+    assert_eq!(a.targets, b.targets);
+    assert_eq!(a.bev, b.bev);
+}
+
+#[test]
 fn samples_whose_future_holds_a_swerve_onset_are_left_out() {
     use fusenav_kitti::sidecar::{frames_path, write_frames, FrameRecord, Light, Traffic, Weather};
     let dir = tempfile::tempdir().unwrap();

@@ -133,6 +133,14 @@ impl Network {
         self.info().variant
     }
 
+    /// Whether the network reads the camera (every variant but LiDAR-only).
+    pub fn reads_camera(&self) -> bool {
+        match self {
+            Network::Fusion { config, .. } => config.camera,
+            Network::Transfuser { .. } => true,
+        }
+    }
+
     /// Frames of history each prediction reads (the temporal window).
     pub fn steps(&self) -> usize {
         match self {

@@ -166,8 +166,8 @@ pub fn train(
         .collect();
     device.seed(recipe.seed);
     write_config(config, options)?;
-    let train_set = Arc::new(SampleSet::open(&config.dataset, Part::Train)?);
-    let val_set = Arc::new(SampleSet::open(&config.dataset, Part::Val)?);
+    let train_set = SampleSet::open(&config.dataset, Part::Train)?;
+    let val_set = SampleSet::open(&config.dataset, Part::Val)?;
     if train_set.is_empty() {
         return Err(TrainError::NoSamples(format!(
             "{}: each needs {} frames before it and {} after",
@@ -187,6 +187,13 @@ pub fn train(
         };
         (network, new_optimizer(config), State::default())
     };
+    let [train_set, val_set] = [train_set, val_set].map(|set| {
+        Arc::new(if network.reads_camera() {
+            set
+        } else {
+            set.without_images()
+        })
+    });
     let train_samples = recipe
         .max_train_samples
         .unwrap_or(train_set.len())
