@@ -88,6 +88,8 @@ pub struct SampleSet {
     /// False for a model without a camera: its samples' images are left
     /// unread (decoding them was a fifth of a LiDAR-only training's time).
     reads_images: bool,
+    /// False for a model without a LiDAR: its samples' scans are left unread.
+    reads_scans: bool,
 }
 
 /// The last frames of recorded drives whose records carry the expert's
@@ -178,6 +180,7 @@ impl SampleSet {
             sequences,
             samples,
             reads_images: true,
+            reads_scans: true,
         })
     }
 
@@ -186,6 +189,16 @@ impl SampleSet {
     pub fn without_images(self) -> Self {
         Self {
             reads_images: false,
+            ..self
+        }
+    }
+
+    /// The same samples, loaded without their scans (each frame's LiDAR
+    /// missing): for a model that has no LiDAR. The BEV ground truth is
+    /// still made from the scans where no sidecar holds it.
+    pub fn without_scans(self) -> Self {
+        Self {
+            reads_scans: false,
             ..self
         }
     }
@@ -265,7 +278,11 @@ impl SampleSet {
                     } else {
                         Observation::Missing
                     },
-                    scan: seq.read_scan(k.saturating_sub(lidar_delay))?,
+                    scan: if self.reads_scans {
+                        seq.read_scan(k.saturating_sub(lidar_delay))?
+                    } else {
+                        Observation::Missing
+                    },
                     projection: if in_window {
                         colour_projection(seq, k)?
                     } else {

@@ -138,7 +138,7 @@ fn delayed_loads_read_the_late_stream_and_only_it() {
 }
 
 #[test]
-fn a_set_without_images_loads_the_same_samples_with_the_camera_missing() {
+fn a_set_without_images_or_scans_loads_the_same_samples_with_that_sensor_missing() {
     let dir = tempfile::tempdir().unwrap();
     let seq = build(dir.path());
     let (with, without) = (open(&seq), open(&seq).without_images());
@@ -151,6 +151,15 @@ fn a_set_without_images_loads_the_same_samples_with_the_camera_missing() {
     }
     assert_eq!(a.targets, b.targets);
     assert_eq!(a.bev, b.bev);
+
+    let without = open(&seq).without_scans();
+    let c = without.load(3).unwrap();
+    for (x, z) in a.history.iter().zip(&c.history) {
+        assert!(z.scan.present().is_none(), "frame {}", z.index);
+        assert_eq!(x.image, z.image);
+    }
+    assert_eq!(a.targets, c.targets);
+    assert_eq!(a.bev, c.bev, "the BEV still made from the scans");
 }
 
 #[test]

@@ -141,6 +141,14 @@ impl Network {
         }
     }
 
+    /// Whether the network reads the LiDAR (every variant but camera-only).
+    pub fn reads_lidar(&self) -> bool {
+        match self {
+            Network::Fusion { config, .. } => config.lidar,
+            Network::Transfuser { .. } => true,
+        }
+    }
+
     /// Frames of history each prediction reads (the temporal window).
     pub fn steps(&self) -> usize {
         match self {

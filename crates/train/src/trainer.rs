@@ -187,11 +187,17 @@ pub fn train(
         };
         (network, new_optimizer(config), State::default())
     };
+    // A sensor the network does not read is not loaded.
     let [train_set, val_set] = [train_set, val_set].map(|set| {
-        Arc::new(if network.reads_camera() {
+        let set = if network.reads_camera() {
             set
         } else {
             set.without_images()
+        };
+        Arc::new(if network.reads_lidar() {
+            set
+        } else {
+            set.without_scans()
         })
     });
     let train_samples = recipe
