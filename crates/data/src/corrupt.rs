@@ -321,11 +321,11 @@ fn map_pixels(image: &mut RgbImage, mut f: impl FnMut(f32) -> f32) {
     }
 }
 
-/// A standard normal sample (Box-Muller).
+/// A standard normal sample, by the ziggurat: a point jitter draws three
+/// for each of a window's half a million returns, where Box-Muller's log
+/// and cosine were a twentieth of a LiDAR-only training's time.
 pub(crate) fn gaussian(rng: &mut impl Rng) -> f32 {
-    let u1: f32 = rng.random_range(f32::EPSILON..1.0);
-    let u2: f32 = rng.random();
-    (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
+    rng.sample(rand_distr::StandardNormal)
 }
 
 /// Fog without depth: the airlight blends in most near the horizon (the
