@@ -107,8 +107,19 @@ impl CrossModalFusion {
     ) -> FusedFrame {
         let device = frames.images.device();
         let f = frames.len();
-        let (camera_present, lidar_present) =
-            (frames.image_present.clone(), frames.lidar_present.clone());
+        // A sensor without its branch (a single-sensor variant) is absent,
+        // whatever the frame holds: its weight is 0.
+        let present = |flags: &Tensor<1>, branch: bool| {
+            if branch {
+                flags.clone()
+            } else {
+                flags.zeros_like()
+            }
+        };
+        let (camera_present, lidar_present) = (
+            present(&frames.image_present, image.is_some()),
+            present(&frames.lidar_present, points.is_some()),
+        );
         let presence = Tensor::stack::<2>(vec![camera_present.clone(), lidar_present.clone()], 1);
         let reliability_logits = match (&self.reliability, image, points) {
             (Some(module), Some(image), Some(points)) => Some(Tensor::stack(

@@ -61,3 +61,25 @@ fn with_both_sensors_both_weigh() {
     assert!(adaptive.iter().all(|w| *w > 0.05), "{adaptive:?}");
     assert_eq!(fixed, vec![0.5, 0.5]);
 }
+
+#[test]
+fn a_single_sensor_variant_gives_all_weight_to_its_sensor_whatever_the_frame_holds() {
+    let device = Device::flex();
+    let config = common::small_config();
+    let sample = NavSample {
+        frames: (0..2)
+            .map(|t| common::frame(&config, t, true, true))
+            .collect(),
+        goal: [30.0, 0.0],
+        motions: Default::default(),
+    };
+    let batch = NavBatch::from_samples(&[sample], &device).unwrap();
+    for (variant, expected) in [
+        (Variant::LidarOnly, vec![0.0, 1.0]),
+        (Variant::CameraOnly, vec![1.0, 0.0]),
+    ] {
+        let model = variant.apply(config.clone()).init(&device).unwrap();
+        let weights = common::values(model.forward(&batch).fusion_weights);
+        assert_eq!(weights, expected, "{}", variant.name());
+    }
+}
