@@ -75,8 +75,16 @@ keep() {
     cp "$run/metrics.jsonl" "$run/curves.png" "$model/"
     rm -rf "$model/resume"
     if ! finished "$run"; then
-      mkdir -p "$model/resume"
-      cp "$run"/checkpoints/last/* "$model/resume/"
+      # A training beside may swap a new checkpoint in meanwhile: copy again
+      # until one checkpoint came over whole.
+      local last=$run/checkpoints/last
+      until before=$(cat "$last/state.json" 2>/dev/null) && mkdir -p "$model/resume" \
+        && cp "$last"/* "$model/resume/" 2>/dev/null \
+        && [ "$before" = "$(cat "$last/state.json" 2>/dev/null)" ] \
+        && [ "$before" = "$(cat "$model/resume/state.json")" ]; do
+        rm -rf "$model/resume"
+        sleep 2
+      done
     fi
     echo "kept $run in $model" >&2
   done
