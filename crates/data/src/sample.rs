@@ -184,21 +184,13 @@ impl SampleSet {
         })
     }
 
-    /// The same samples, loaded without their images (each frame's camera
-    /// missing): for a model that has no camera.
-    pub fn without_images(self) -> Self {
+    /// The same samples, loaded with only the sensors a model reads: a
+    /// sensor left out is missing in every frame (the BEV ground truth is
+    /// still made from the scans where no sidecar holds it).
+    pub fn reading(self, images: bool, scans: bool) -> Self {
         Self {
-            reads_images: false,
-            ..self
-        }
-    }
-
-    /// The same samples, loaded without their scans (each frame's LiDAR
-    /// missing): for a model that has no LiDAR. The BEV ground truth is
-    /// still made from the scans where no sidecar holds it.
-    pub fn without_scans(self) -> Self {
-        Self {
-            reads_scans: false,
+            reads_images: images,
+            reads_scans: scans,
             ..self
         }
     }

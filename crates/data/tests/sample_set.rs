@@ -141,7 +141,7 @@ fn delayed_loads_read_the_late_stream_and_only_it() {
 fn a_set_without_images_or_scans_loads_the_same_samples_with_that_sensor_missing() {
     let dir = tempfile::tempdir().unwrap();
     let seq = build(dir.path());
-    let (with, without) = (open(&seq), open(&seq).without_images());
+    let (with, without) = (open(&seq), open(&seq).reading(false, true));
     let (a, b) = (with.load(3).unwrap(), without.load(3).unwrap());
     assert!(a.history.iter().any(|f| f.image.present().is_some()));
     for (x, y) in a.history.iter().zip(&b.history) {
@@ -152,7 +152,7 @@ fn a_set_without_images_or_scans_loads_the_same_samples_with_that_sensor_missing
     assert_eq!(a.targets, b.targets);
     assert_eq!(a.bev, b.bev);
 
-    let without = open(&seq).without_scans();
+    let without = open(&seq).reading(true, false);
     let c = without.load(3).unwrap();
     for (x, z) in a.history.iter().zip(&c.history) {
         assert!(z.scan.present().is_none(), "frame {}", z.index);

@@ -188,18 +188,8 @@ pub fn train(
         (network, new_optimizer(config), State::default())
     };
     // A sensor the network does not read is not loaded.
-    let [train_set, val_set] = [train_set, val_set].map(|set| {
-        let set = if network.reads_camera() {
-            set
-        } else {
-            set.without_images()
-        };
-        Arc::new(if network.reads_lidar() {
-            set
-        } else {
-            set.without_scans()
-        })
-    });
+    let [train_set, val_set] = [train_set, val_set]
+        .map(|set| Arc::new(set.reading(network.reads_camera(), network.reads_lidar())));
     let train_samples = recipe
         .max_train_samples
         .unwrap_or(train_set.len())
@@ -370,7 +360,12 @@ impl Run<'_> {
             learning_rate: recipe.learning_rate,
             ..EpochTotals::default()
         });
+        // The epoch's data wait and time so far, a resumed run's included.
         let (waited_before, trained_before) = (totals.waited_secs, totals.train_secs);
+        let account = |totals: &mut EpochTotals, waited: std::time::Duration| {
+            totals.waited_secs = waited_before + waited.as_secs_f64();
+            totals.train_secs = trained_before + started.elapsed().as_secs_f64();
+        };
         let mut loader = self.loader(
             train_set,
             epoch,
@@ -439,8 +434,7 @@ impl Run<'_> {
                 samples_per_sec: size as f64 / step_started.elapsed().as_secs_f64().max(1e-9),
             });
             if last_checkpoint.elapsed().as_secs_f64() >= recipe.checkpoint_minutes * 60.0 {
-                totals.waited_secs = waited_before + loader.waited().as_secs_f64();
-                totals.train_secs = trained_before + started.elapsed().as_secs_f64();
+                account(&mut totals, loader.waited());
                 state.epoch_in_progress = Some(totals.clone());
                 save_checkpoint(&self.last_dir, &network, optim, state)?;
                 state.epoch_in_progress = None;
@@ -456,8 +450,7 @@ impl Run<'_> {
                 });
             }
         }
-        totals.waited_secs = waited_before + loader.waited().as_secs_f64();
-        totals.train_secs = trained_before + started.elapsed().as_secs_f64();
+        account(&mut totals, loader.waited());
         Ok((network, totals))
     }
 

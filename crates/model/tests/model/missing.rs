@@ -1,21 +1,26 @@
 //! A missing modality gets a fusion weight near zero, and the outputs stay finite.
 
 use burn::prelude::*;
-use fusenav_model::{NavBatch, NavSample, Variant};
+use fusenav_model::{FusionNetConfig, NavBatch, NavSample, Variant};
 
 use crate::common;
 
-fn weights(image: bool, lidar: bool) -> (Vec<f32>, Vec<f32>) {
-    let device = Device::flex();
-    let config = common::small_config();
+/// A batch of one two-frame sample with the sensors given.
+fn batch(config: &FusionNetConfig, image: bool, lidar: bool, device: &Device) -> NavBatch {
     let sample = NavSample {
         frames: (0..2)
-            .map(|t| common::frame(&config, t, image, lidar))
+            .map(|t| common::frame(config, t, image, lidar))
             .collect(),
         goal: [30.0, 0.0],
         motions: Default::default(),
     };
-    let batch = NavBatch::from_samples(&[sample], &device).unwrap();
+    NavBatch::from_samples(&[sample], device).unwrap()
+}
+
+fn weights(image: bool, lidar: bool) -> (Vec<f32>, Vec<f32>) {
+    let device = Device::flex();
+    let config = common::small_config();
+    let batch = batch(&config, image, lidar, &device);
     let mut outputs = Vec::new();
     for variant in [Variant::Full, Variant::FixedFusion] {
         let model = variant.apply(config.clone()).init(&device).unwrap();
@@ -66,14 +71,7 @@ fn with_both_sensors_both_weigh() {
 fn a_single_sensor_variant_gives_all_weight_to_its_sensor_whatever_the_frame_holds() {
     let device = Device::flex();
     let config = common::small_config();
-    let sample = NavSample {
-        frames: (0..2)
-            .map(|t| common::frame(&config, t, true, true))
-            .collect(),
-        goal: [30.0, 0.0],
-        motions: Default::default(),
-    };
-    let batch = NavBatch::from_samples(&[sample], &device).unwrap();
+    let batch = batch(&config, true, true, &device);
     for (variant, expected) in [
         (Variant::LidarOnly, vec![0.0, 1.0]),
         (Variant::CameraOnly, vec![1.0, 0.0]),
