@@ -57,6 +57,14 @@ train() {
     if finished "$run"; then
       continue
     fi
+    # Every run registers the same frames of the same data: a new run starts
+    # from the motions an earlier one saved (the trainer ignores them if
+    # its registration differs).
+    local motions
+    motions=$(ls -t runs/*/motions.json 2>/dev/null | head -n 1 || true)
+    if [ ! -f "$run/motions.json" ] && [ -n "$motions" ]; then
+      mkdir -p "$run" && cp "$motions" "$run/motions.json"
+    fi
     local resume=()
     [ -d "$run/checkpoints/last" ] && resume=(--resume)
     echo "$(date -u +%FT%TZ) $name: training" >&2

@@ -192,6 +192,13 @@ impl FusionNetConfig {
                 image.dropout
             )));
         }
+        if let Some(sharpness) = self.fusion.score_sharpness {
+            if !(sharpness.is_finite() && (0.1..=10.0).contains(&sharpness)) {
+                return Err(ModelError::Config(format!(
+                    "fusion.score_sharpness is {sharpness}, outside [0.1, 10]"
+                )));
+            }
+        }
         if !(self.camera || self.lidar) {
             return Err(ModelError::Config(
                 "at least one of camera and lidar must be on".into(),

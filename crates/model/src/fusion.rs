@@ -30,6 +30,26 @@ pub struct FusionConfig {
     pub adaptive: bool,
     #[config(default = "ReliabilityConfig::new()")]
     pub reliability: ReliabilityConfig,
+    /// The fusion weights are the reliability scores raised to this power,
+    /// normalised: above 1, a sensor at half the other's score gets less
+    /// than a third of the weight. None in checkpoints written before it,
+    /// read as 1 (weights proportional to the scores).
+    #[config(default = "None")]
+    pub score_sharpness: Option<f64>,
+}
+
+/// The sharpness of networks created since the option came in: with
+/// weights proportional to the scores, a LiDAR whose fog leaves it 0.64 of
+/// its health could lose at most 0.10 of its weight.
+pub const SCORE_SHARPNESS: f64 = 2.0;
+
+/// The attention prior over the modalities: `sharpness * ln(score)`, whose
+/// softmax is the scores to that power, normalised.
+///
+/// # Shapes
+/// `[F, 2]` -> `[F, 2]`
+pub fn modality_logits(reliability: Tensor<2>, sharpness: f64) -> Tensor<2> {
+    (reliability + SCORE_FLOOR).log() * sharpness
 }
 
 /// Sizes of the branches feeding the fusion (None: the branch is switched off).
@@ -51,6 +71,8 @@ pub struct CrossModalFusion {
     lidar_attention: Option<Linear>,
     /// Fixed fusion: concatenation and a linear layer.
     concat: Option<Linear>,
+    #[module(skip)]
+    score_sharpness: f64,
 }
 
 /// One frame's fused representation.
@@ -92,6 +114,7 @@ impl FusionConfig {
             camera_attention: adaptive.then(|| linear(self.dim, 1)),
             lidar_attention: adaptive.then(|| linear(self.dim, 1)),
             concat: (both && !self.adaptive).then(|| linear(2 * self.dim, self.dim)),
+            score_sharpness: self.score_sharpness.unwrap_or(1.0),
         }
     }
 }
@@ -140,7 +163,7 @@ impl CrossModalFusion {
             None => presence.clone(),
         };
         // Attention over modalities: the scores' logs are the prior logits.
-        let frame_logits = (reliability.clone() + SCORE_FLOOR).log(); // [F, 2]
+        let frame_logits = modality_logits(reliability.clone(), self.score_sharpness);
         let fusion_weights = if self.reliability.is_some() {
             softmax(frame_logits.clone(), 1)
         } else {
@@ -282,6 +305,31 @@ impl CrossModalFusion {
             }
             (Some(only), None) | (None, Some(only)) => Some(masked(only)),
             (None, None) => None,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_weights_are_the_scores_to_the_sharpness_normalised() {
+        let device = Device::flex();
+        // (camera, LiDAR): half the LiDAR's score; an absent camera.
+        let scores = Tensor::<2>::from_data(
+            TensorData::new(vec![0.5f32, 1.0, 0.0, 1.0], [2, 2]),
+            &device,
+        );
+        for (sharpness, expected) in [(1.0, [1.0 / 3.0, 2.0 / 3.0]), (2.0, [0.2, 0.8])] {
+            let weights = softmax(modality_logits(scores.clone(), sharpness), 1)
+                .into_data()
+                .try_to_vec::<f32>()
+                .unwrap();
+            let wanted = [expected[0], expected[1], 0.0, 1.0];
+            for (w, e) in weights.iter().zip(wanted) {
+                assert!((w - e as f32).abs() < 1e-4, "{sharpness}: {weights:?}");
+            }
         }
     }
 }

@@ -14,6 +14,7 @@ use crate::batch::NavBatch;
 use crate::checkpoint;
 use crate::config::{FusionNetConfig, Variant};
 use crate::error::ModelError;
+use crate::fusion::SCORE_SHARPNESS;
 use crate::model::FusionNet;
 use crate::output::{NavModel, NavOutput};
 use crate::prior::WaypointBase;
@@ -95,6 +96,7 @@ impl Network {
                     ..FusionNetConfig::variant(variant)
                 };
                 config.fusion.reliability.scaled_lidar_quality = Some(true);
+                config.fusion.score_sharpness = Some(SCORE_SHARPNESS);
                 Network::Fusion {
                     model: config.init(device)?,
                     config,

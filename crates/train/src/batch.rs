@@ -3,6 +3,7 @@
 //! numbers until the batch is stacked into tensors.
 
 use std::collections::HashMap;
+use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use burn::prelude::*;
@@ -11,6 +12,9 @@ use fusenav_data::{SampleData, SampleSet};
 use fusenav_model::prior::motion_prior;
 use fusenav_model::{ModelError, NavSample};
 use fusenav_points::{PreprocessConfig, RegistrationConfig};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{checkpoint, io, TrainError};
 
 /// A sample ready for a step: the network input and its targets.
 #[derive(Clone, Debug)]
@@ -103,6 +107,28 @@ impl TargetTensors {
     }
 }
 
+/// The file of a run folder that keeps its [`MotionCache`].
+pub const MOTIONS_FILE: &str = "motions.json";
+
+/// A saved [`MotionCache`].
+#[derive(Serialize, Deserialize)]
+struct MotionFile {
+    /// The registration that computed the motions (its `Debug` form, every
+    /// field): another registration's are not reused.
+    registration: String,
+    /// (sequence folder, frame, motion).
+    motions: Vec<(PathBuf, usize, Option<RelativePose>)>,
+}
+
+/// Each sequence of `set` that holds samples: its index and its folder.
+fn sequence_roots(set: &SampleSet) -> impl Iterator<Item = (usize, &Path)> {
+    let mut seen = std::collections::HashSet::new();
+    set.samples()
+        .iter()
+        .filter(move |sample| seen.insert(sample.sequence))
+        .map(|sample| (sample.sequence, set.sequence(sample).root.as_path()))
+}
+
 /// The registered motion of each frame of a sample set (its clean scan onto
 /// the frame before's), computed once: the eight samples whose motion
 /// history holds a frame read it, in every epoch, and the registration is
@@ -146,6 +172,51 @@ impl MotionCache {
             })
             .collect();
         sample.registered_motion = Some(motions);
+    }
+
+    /// Adds the motions saved at `path` (by [`MotionCache::save`]) for the
+    /// sequences of `set`, if this registration computed them, and returns
+    /// how many it added: a run in a new process, or another run on the same
+    /// data, then registers none of them again. No file adds none.
+    pub fn load(&self, set: &SampleSet, path: &Path) -> Result<usize, TrainError> {
+        let text = match std::fs::read(path) {
+            Ok(text) => text,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(0),
+            Err(e) => return Err(io(path)(e)),
+        };
+        let file: MotionFile = serde_json::from_slice(&text).map_err(|e| checkpoint(path, e))?;
+        if file.registration != format!("{:?}", self.config) {
+            return Ok(0);
+        }
+        let by_root: HashMap<&Path, usize> =
+            sequence_roots(set).map(|(k, root)| (root, k)).collect();
+        let mut motions = self.lock();
+        let before = motions.len();
+        for (root, frame, motion) in file.motions {
+            if let Some(&k) = by_root.get(root.as_path()) {
+                motions.insert((k, frame), motion);
+            }
+        }
+        Ok(motions.len() - before)
+    }
+
+    /// Writes the motions registered so far for `set` to `path`, atomically.
+    pub fn save(&self, set: &SampleSet, path: &Path) -> Result<(), TrainError> {
+        let roots: HashMap<usize, &Path> = sequence_roots(set).collect();
+        let mut motions: Vec<(PathBuf, usize, Option<RelativePose>)> = self
+            .lock()
+            .iter()
+            .filter_map(|(&(k, frame), &motion)| {
+                Some((roots.get(&k)?.to_path_buf(), frame, motion))
+            })
+            .collect();
+        motions.sort_by(|a, b| (&a.0, a.1).cmp(&(&b.0, b.1)));
+        let file = MotionFile {
+            registration: format!("{:?}", self.config),
+            motions,
+        };
+        let json = serde_json::to_vec(&file).map_err(|e| checkpoint(path, e))?;
+        fusenav_core::atomic::write(path, &json).map_err(io(path))
     }
 
     fn lock(&self) -> std::sync::MutexGuard<'_, HashMap<(usize, usize), Option<RelativePose>>> {

@@ -26,7 +26,7 @@ use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
 
-use crate::batch::{prepare, MotionCache, Prepared};
+use crate::batch::{prepare, MotionCache, Prepared, MOTIONS_FILE};
 use crate::checkpoint::{load_checkpoint, replace_dir, save_checkpoint, EpochTotals, State};
 use crate::config::TrainConfig;
 use crate::error::{checkpoint, io, TrainError};
@@ -206,6 +206,7 @@ pub fn train(
         last_dir,
         motions: Arc::new(MotionCache::new(network.preprocess_config().registration)),
     };
+    run.motions.load(&train_set, &run.motions_path())?;
     let started = Instant::now();
     let mut stop = StopReason::MaxEpochs;
     for epoch in state.next_epoch..recipe.max_epochs {
@@ -232,6 +233,7 @@ pub fn train(
             state.epochs_since_best += 1;
         }
         save_checkpoint(&run.last_dir, &network, &optim, &state)?;
+        run.motions.save(&train_set, &run.motions_path())?;
         write_metrics(&options.run_dir, &state.history)?;
         write_curves(&options.run_dir, &state.history)?;
         if state.epochs_since_best >= recipe.patience {
@@ -296,6 +298,10 @@ struct Run<'a> {
 }
 
 impl Run<'_> {
+    fn motions_path(&self) -> PathBuf {
+        self.options.run_dir.join(MOTIONS_FILE)
+    }
+
     /// The loader of an epoch's samples from position `start` of its order:
     /// loaded, augmented and prepared on worker threads.
     fn loader(
@@ -437,6 +443,7 @@ impl Run<'_> {
                 account(&mut totals, loader.waited());
                 state.epoch_in_progress = Some(totals.clone());
                 save_checkpoint(&self.last_dir, &network, optim, state)?;
+                self.motions.save(train_set, &self.motions_path())?;
                 state.epoch_in_progress = None;
                 last_checkpoint = Instant::now();
             }

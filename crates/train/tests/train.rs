@@ -392,3 +392,43 @@ fn cached_motions_are_the_registered_ones_and_move_with_a_flip() {
     }
     assert!(registered > set.len(), "{registered} motions registered");
 }
+
+#[test]
+fn saved_motions_are_read_back_by_a_later_run_with_the_same_registration_only() {
+    use fusenav_train::batch::MotionCache;
+    let dir = tempfile::tempdir().unwrap();
+    common::tiny_dataset(dir.path());
+    let config = common::tiny_config(dir.path());
+    let set = SampleSet::open(&config.dataset, Part::Train).unwrap();
+    let registration = fusenav_points::PreprocessConfig::default().registration;
+    let first = MotionCache::new(registration.clone());
+    let filled: Vec<_> = (0..set.len())
+        .map(|i| {
+            let mut sample = set.load(i).unwrap();
+            first.fill(&set, i, &mut sample);
+            sample.registered_motion
+        })
+        .collect();
+    let path = dir.path().join("motions.json");
+    first.save(&set, &path).unwrap();
+
+    let later = MotionCache::new(registration.clone());
+    let read = later.load(&set, &path).unwrap();
+    assert!(read > set.len(), "{read} motions read back");
+    for (i, motions) in filled.iter().enumerate() {
+        let mut sample = set.load(i).unwrap();
+        later.fill(&set, i, &mut sample);
+        assert_eq!(&sample.registered_motion, motions, "sample {i}");
+    }
+    // Another registration's motions are not reused.
+    let coarser = fusenav_points::RegistrationConfig {
+        source_voxel_m: registration.source_voxel_m * 2.0,
+        ..registration.clone()
+    };
+    assert_eq!(MotionCache::new(coarser).load(&set, &path).unwrap(), 0);
+    let absent = dir.path().join("none.json");
+    assert_eq!(later.load(&set, &absent).unwrap(), 0);
+    std::fs::write(&path, b"{\"registration\": 3").unwrap();
+    let err = later.load(&set, &path).unwrap_err().to_string();
+    assert!(err.starts_with(&path.display().to_string()), "{err}");
+}

@@ -83,6 +83,8 @@ fn a_checkpoint_config_with_impossible_sizes_is_an_error() {
         ("/image/stem_channels", json!(4_294_967_296u64)),
         ("/head/bev_channels", json!(4_294_967_296u64)),
         ("/points/neighbours", json!(4_294_967_296u64)),
+        ("/fusion/score_sharpness", json!(0.0)),
+        ("/fusion/score_sharpness", json!(1e300)),
     ] {
         std::fs::write(&config_path, broken(&fusion, pointer, value.clone())).unwrap();
         let err = load::<FusionNetConfig>(dir.path(), &device)
