@@ -96,6 +96,7 @@ impl Network {
                     ..FusionNetConfig::variant(variant)
                 };
                 config.fusion.reliability.scaled_lidar_quality = Some(true);
+                config.fusion.reliability.lidar_roughness = Some(true);
                 config.fusion.score_sharpness = Some(SCORE_SHARPNESS);
                 Network::Fusion {
                     model: config.init(device)?,

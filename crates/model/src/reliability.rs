@@ -5,7 +5,9 @@
 use burn::prelude::*;
 use burn::tensor::activation::sigmoid;
 use fusenav_points::quality::LIDAR_UNIT_SCALES;
-use fusenav_points::{IMAGE_QUALITY_FEATURES, LIDAR_QUALITY_FEATURES};
+use fusenav_points::{
+    EARLIER_LIDAR_QUALITY_FEATURES, IMAGE_QUALITY_FEATURES, LIDAR_QUALITY_FEATURES,
+};
 
 use crate::blocks::{Mlp, MlpConfig};
 
@@ -18,11 +20,19 @@ pub struct ReliabilityConfig {
     /// scales, whose scorer reads them mapped back by [`LIDAR_UNIT_SCALES`].
     #[config(default = "None")]
     pub scaled_lidar_quality: Option<bool>,
+    /// Whether the LiDAR scorer reads the ring roughness too (range noise,
+    /// `LidarQuality::roughness_m`); None in checkpoints written before it,
+    /// whose scorer reads the first six features.
+    #[config(default = "None")]
+    pub lidar_roughness: Option<bool>,
 }
 
 #[derive(Module, Debug)]
 pub struct ModalityReliability {
     mlp: Mlp,
+    /// How many of the quality features (the first ones) the MLP reads.
+    #[module(skip)]
+    quality_inputs: usize,
     /// (scale, offset) per quality feature, applied before the MLP.
     #[module(skip)]
     quality_map: Option<Vec<(f32, f32)>>,
@@ -40,6 +50,7 @@ impl ModalityReliability {
             mlp: MlpConfig::new(vec![quality + learned, hidden, 1])
                 .with_relu_last(false)
                 .init(device),
+            quality_inputs: quality,
             quality_map,
         }
     }
@@ -49,7 +60,13 @@ impl ModalityReliability {
     /// # Shapes
     /// `quality [F, Q]`, `learned [F, D]` -> `[F]`
     pub fn logit(&self, quality: Tensor<2>, learned: Tensor<2>) -> Tensor<1> {
-        let [f, q] = quality.dims();
+        let [f, all] = quality.dims();
+        let q = self.quality_inputs.min(all);
+        let quality = if q < all {
+            quality.slice([0..f, 0..q])
+        } else {
+            quality
+        };
         let quality = match &self.quality_map {
             Some(map) => {
                 let device = quality.device();
@@ -81,6 +98,11 @@ pub struct ReliabilityModule {
 
 impl ReliabilityConfig {
     pub fn init(&self, image_dim: usize, point_dim: usize, device: &Device) -> ReliabilityModule {
+        let lidar_quality = if self.lidar_roughness == Some(true) {
+            LIDAR_QUALITY_FEATURES
+        } else {
+            EARLIER_LIDAR_QUALITY_FEATURES
+        };
         ReliabilityModule {
             camera: ModalityReliability::new(
                 IMAGE_QUALITY_FEATURES,
@@ -90,10 +112,14 @@ impl ReliabilityConfig {
                 device,
             ),
             lidar: ModalityReliability::new(
-                LIDAR_QUALITY_FEATURES,
+                lidar_quality,
                 point_dim,
                 self.hidden,
-                (self.scaled_lidar_quality != Some(true)).then(|| LIDAR_UNIT_SCALES.to_vec()),
+                (self.scaled_lidar_quality != Some(true)).then(|| {
+                    let mut map = LIDAR_UNIT_SCALES.to_vec();
+                    map.resize(lidar_quality, (1.0, 0.0));
+                    map
+                }),
                 device,
             ),
         }
@@ -108,7 +134,7 @@ mod tests {
     fn an_earlier_scorer_reads_the_features_mapped_back_to_its_scales() {
         let device = Device::flex();
         let earlier = ModalityReliability::new(
-            LIDAR_QUALITY_FEATURES,
+            EARLIER_LIDAR_QUALITY_FEATURES,
             2,
             8,
             Some(LIDAR_UNIT_SCALES.to_vec()),
@@ -125,7 +151,8 @@ mod tests {
             .map(|(f, (scale, offset))| f * scale + offset)
             .collect();
         let quality = |v: Vec<f32>| {
-            Tensor::<2>::from_data(TensorData::new(v, [1, LIDAR_QUALITY_FEATURES]), &device)
+            let n = v.len();
+            Tensor::<2>::from_data(TensorData::new(v, [1, n]), &device)
         };
         let learned = Tensor::<2>::from_data(TensorData::new(vec![0.3f32, -0.2], [1, 2]), &device);
         let logit = |m: &ModalityReliability, v: Vec<f32>| {
@@ -140,5 +167,9 @@ mod tests {
         );
         assert!((mapped - direct).abs() < 1e-5, "{mapped} vs {direct}");
         assert!((mapped - logit(&unmapped, features.to_vec())).abs() > 1e-4);
+        // Given the ring roughness as a seventh feature, it reads the first six.
+        let mut with_roughness = features.to_vec();
+        with_roughness.push(0.7);
+        assert!((logit(&earlier, with_roughness) - mapped).abs() < 1e-6);
     }
 }

@@ -5,9 +5,10 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use fusenav_core::Pose;
 use fusenav_kitti::fixtures::kitti_fixtures;
 use fusenav_kitti::velodyne::read_scan;
+use fusenav_points::quality::ring_roughness;
 use fusenav_points::{
     crop, farthest_point_sampling, preprocess, register, sampler, DownsampledScan, ImageQuality,
-    PreprocessConfig, RegistrationConfig, SamplingMode, ScanOdometry,
+    LidarQuality, PreprocessConfig, RegistrationConfig, SamplingMode, ScanOdometry,
 };
 
 fn bench(c: &mut Criterion) {
@@ -40,6 +41,11 @@ fn bench(c: &mut Criterion) {
         .iter()
         .map(|p| p.xyz())
         .collect();
+    let cropped = crop(&scan.points, 1.0, 80.0);
+    c.bench_function("LiDAR quality (ring roughness included)", |b| {
+        b.iter(|| LidarQuality::measure(&cropped))
+    });
+    c.bench_function("ring roughness", |b| b.iter(|| ring_roughness(&cropped)));
     c.bench_function("adaptive sampler to 4096", |b| {
         b.iter(|| sampler::sample(&xyz, &config.sampler))
     });

@@ -27,7 +27,10 @@ pub use local_frame::{EGO_OFFSET_FEATURES, GEOMETRY_FEATURES};
 pub use pipeline::{
     crop, preprocess, LevelConfig, PreparedLevel, PreparedPoints, PreprocessConfig, POINT_FEATURES,
 };
-pub use quality::{ImageQuality, LidarQuality, IMAGE_QUALITY_FEATURES, LIDAR_QUALITY_FEATURES};
+pub use quality::{
+    ImageQuality, LidarQuality, EARLIER_LIDAR_QUALITY_FEATURES, IMAGE_QUALITY_FEATURES,
+    LIDAR_QUALITY_FEATURES,
+};
 pub use registration::{
     register, register_scans, DownsampledScan, Registration, RegistrationConfig,
     RegistrationTarget, ScanOdometry,

@@ -1,13 +1,16 @@
 //! Measured quality of each modality, the evidence the reliability module
 //! weighs: image clarity (variance of the Laplacian), brightness, contrast
 //! and noise (Immerkaer's estimate); LiDAR point count, return ratio,
-//! intensity and range statistics.
+//! intensity and range statistics, and range noise along the rings.
 
 use fusenav_kitti::VeloPoint;
 use image::RgbImage;
 
 pub const IMAGE_QUALITY_FEATURES: usize = 4;
-pub const LIDAR_QUALITY_FEATURES: usize = 6;
+pub const LIDAR_QUALITY_FEATURES: usize = 7;
+/// The LiDAR features of networks created before the ring roughness: the
+/// first six.
+pub const EARLIER_LIDAR_QUALITY_FEATURES: usize = 6;
 
 /// Returns a full HDL-64E sweep would give: 64 beams x about 2000 azimuths.
 pub const EXPECTED_RETURNS: f32 = 64.0 * 2000.0;
@@ -19,7 +22,7 @@ pub const FEWEST_HALVINGS: f32 = -10.0;
 /// 0..1 scales that networks trained before those features read (the log
 /// of the count over that of a full sweep, then the ratio, the intensity
 /// mean, twice its spread, range mean / 40 m and spread / 20 m).
-pub const LIDAR_UNIT_SCALES: [(f32, f32); LIDAR_QUALITY_FEATURES] = [
+pub const LIDAR_UNIT_SCALES: [(f32, f32); EARLIER_LIDAR_QUALITY_FEATURES] = [
     (
         std::f32::consts::LN_2 / 11.759_793, // ln(1 + EXPECTED_RETURNS)
         1.0,
@@ -112,6 +115,9 @@ pub struct LidarQuality {
     pub intensity_std: f32,
     pub range_mean_m: f32,
     pub range_std_m: f32,
+    /// [`ring_roughness`]: range noise, which the counts and means above
+    /// do not see.
+    pub roughness_m: f32,
 }
 
 impl LidarQuality {
@@ -125,6 +131,7 @@ impl LidarQuality {
             intensity_std,
             range_mean_m,
             range_std_m,
+            roughness_m: ring_roughness(points),
         }
     }
 
@@ -143,8 +150,48 @@ impl LidarQuality {
             self.intensity_std * 4.0,
             self.range_mean_m / 10.0,
             self.range_std_m / 5.0,
+            self.roughness_m.min(MAX_ROUGHNESS_M) * 20.0,
         ]
     }
+}
+
+/// Consecutive returns whose rays lie within this angle are neighbours on
+/// a ring (a 64-beam sweep steps 0.17-0.35 deg in azimuth).
+const RING_NEIGHBOUR_COS: f32 = 0.999_945; // cos 0.6 deg
+/// Farther apart in range, three neighbours straddle an edge.
+const RING_EDGE_M: f32 = 1.0;
+/// [`ring_roughness`] reads every this many triples.
+const ROUGHNESS_STRIDE: usize = 8;
+/// The roughness feature saturates here.
+const MAX_ROUGHNESS_M: f32 = 0.25;
+
+/// The median, over triples of consecutive returns that are neighbours on
+/// a ring, of how far the middle one's range lies from the mean of its
+/// neighbours': 1-2 cm on a clean generated or real sweep, about 5.5 cm
+/// with 6 cm of noise per axis. A scan as KITTI stores it (and as the
+/// generator writes it) runs along its rings; the crop, dropped returns and
+/// the augmentations keep that order. 0 without such triples.
+pub fn ring_roughness(points: &[VeloPoint]) -> f32 {
+    let ray = |p: &VeloPoint| (p.xyz(), p.range_m());
+    let neighbours = |(a, ra): &([f32; 3], f32), (b, rb): &([f32; 3], f32)| {
+        a[0] * b[0] + a[1] * b[1] + a[2] * b[2] > RING_NEIGHBOUR_COS * ra * rb
+            && (ra - rb).abs() < RING_EDGE_M
+    };
+    // A sample of the triples: the median of an eighth of a sweep's (some
+    // 14,000 on a 64-beam sweep) is as steady, at an eighth of the cost.
+    let mut deviations: Vec<f32> = points
+        .windows(3)
+        .step_by(ROUGHNESS_STRIDE)
+        .filter_map(|w| {
+            let [a, b, c] = [ray(&w[0]), ray(&w[1]), ray(&w[2])];
+            (neighbours(&a, &b) && neighbours(&b, &c)).then(|| (b.1 - 0.5 * (a.1 + c.1)).abs())
+        })
+        .collect();
+    if deviations.is_empty() {
+        return 0.0;
+    }
+    let middle = deviations.len() / 2;
+    *deviations.select_nth_unstable_by(middle, f32::total_cmp).1
 }
 
 /// Mean and standard deviation; zeros for no values.
@@ -260,5 +307,39 @@ mod tests {
         );
         assert!((full[0] - half[0] - 1.0).abs() < 1e-3);
         assert!((full[1] - 2.0 * half[1]).abs() < 1e-3);
+    }
+
+    /// A ring of returns on a wall 10 m away, every 0.2 deg, with a range
+    /// noise of `sigma` (a fixed pseudo-random sequence).
+    fn ring(sigma: f32) -> Vec<VeloPoint> {
+        (0..1800)
+            .map(|i| {
+                let azimuth = (i as f32 * 0.2).to_radians();
+                let noise = sigma * (((i * 7919) % 201) as f32 / 100.0 - 1.0) * 1.7;
+                let r = 10.0 + noise;
+                VeloPoint {
+                    x: r * azimuth.cos(),
+                    y: r * azimuth.sin(),
+                    z: 0.0,
+                    reflectance: 0.3,
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn range_noise_along_a_ring_raises_its_roughness() {
+        let clean = ring_roughness(&ring(0.0));
+        let noisy = ring_roughness(&ring(0.05));
+        assert!(clean < 1e-4, "{clean}");
+        assert!((0.02..0.1).contains(&noisy), "{noisy}");
+        // Neighbours in the order, not in space: shuffled, no ring is left.
+        let mut shuffled = ring(0.05);
+        for i in 0..shuffled.len() {
+            shuffled.swap(i, (i * 7919) % 1800);
+        }
+        assert_eq!(ring_roughness(&shuffled), 0.0);
+        let features = LidarQuality::measure(&ring(0.05)).features();
+        assert!((features[6] - noisy * 20.0).abs() < 1e-6);
     }
 }
