@@ -98,8 +98,14 @@ keep() {
   done
 }
 
-case ${1:-train} in
-  train) train ;;
-  keep) keep ;;
-  *) echo "usage: scripts/campaign.sh [train|keep]" >&2; exit 2 ;;
-esac
+main() {
+  case ${1:-train} in
+    train) train ;;
+    keep) keep ;;
+    *) echo "usage: scripts/campaign.sh [train|keep]" >&2; exit 2 ;;
+  esac
+}
+
+# One line, read whole before it runs, and nothing after it is read: a
+# campaign that trains for hours is not changed by edits to this file.
+main "$@"; exit
