@@ -61,7 +61,7 @@ impl ModalityReliability {
     /// `quality [F, Q]`, `learned [F, D]` -> `[F]`
     pub fn logit(&self, quality: Tensor<2>, learned: Tensor<2>) -> Tensor<1> {
         let [f, all] = quality.dims();
-        let q = self.quality_inputs.min(all);
+        let q = self.quality_inputs;
         let quality = if q < all {
             quality.slice([0..f, 0..q])
         } else {

@@ -4,6 +4,7 @@
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 use burn::prelude::*;
@@ -137,6 +138,9 @@ pub struct MotionCache {
     config: RegistrationConfig,
     /// By (sequence of the set, frame).
     motions: Mutex<HashMap<(usize, usize), Option<RelativePose>>>,
+    /// How many motions the file read or last written holds of them: once
+    /// every frame is registered, a checkpoint does not write it again.
+    on_file: AtomicUsize,
 }
 
 impl MotionCache {
@@ -144,6 +148,7 @@ impl MotionCache {
         Self {
             config,
             motions: Mutex::default(),
+            on_file: AtomicUsize::new(0),
         }
     }
 
@@ -197,19 +202,26 @@ impl MotionCache {
                 motions.insert((k, frame), motion);
             }
         }
+        self.on_file.store(motions.len(), Ordering::Relaxed);
         Ok(motions.len() - before)
     }
 
-    /// Writes the motions registered so far for `set` to `path`, atomically.
+    /// Writes the motions registered so far for `set` to `path`, atomically,
+    /// unless none were added since the file was last read or written.
     pub fn save(&self, set: &SampleSet, path: &Path) -> Result<(), TrainError> {
         let roots: HashMap<usize, &Path> = sequence_roots(set).collect();
-        let mut motions: Vec<(PathBuf, usize, Option<RelativePose>)> = self
-            .lock()
+        let cached = self.lock();
+        if cached.len() == self.on_file.load(Ordering::Relaxed) && path.exists() {
+            return Ok(());
+        }
+        self.on_file.store(cached.len(), Ordering::Relaxed);
+        let mut motions: Vec<(PathBuf, usize, Option<RelativePose>)> = cached
             .iter()
             .filter_map(|(&(k, frame), &motion)| {
                 Some((roots.get(&k)?.to_path_buf(), frame, motion))
             })
             .collect();
+        drop(cached);
         motions.sort_by(|a, b| (&a.0, a.1).cmp(&(&b.0, b.1)));
         let file = MotionFile {
             registration: format!("{:?}", self.config),
