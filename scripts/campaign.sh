@@ -16,11 +16,13 @@ cd "$(dirname "$0")/.."
 bin=${FUSENAV:-target/release/fusenav}
 
 # name, config, seed; the full model three times for the spread over seeds.
+# The first full model first: it is the shipped one, and its fusion weights
+# show whether the reliability scoring works before the other runs use it.
 queue=(
+  "full-seed2024 train_full 2024"
   "lidar-only train_lidar_only 2024"
   "camera-only train_camera_only 2024"
   "transfuser train_transfuser 2024"
-  "full-seed2024 train_full 2024"
   "full-seed1 train_full 1"
   "full-seed2 train_full 2"
   "no-transformer train_no_transformer 2024"

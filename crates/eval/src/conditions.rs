@@ -142,6 +142,7 @@ mod tests {
                 road_speed_mps: 10.0,
                 road_speed_ahead_mps: Vec::new(),
                 light: None,
+                speed_sign: None,
                 lead: None,
                 stop_m: None,
                 plan: None,

@@ -131,6 +131,8 @@ pub enum DriveReason {
     Free,
     /// Slower for a curve ahead.
     Curve,
+    /// Slowing for a lower speed limit, posted on a sign ahead.
+    SpeedLimit,
     /// Keeping its distance to a vehicle ahead.
     Following,
     /// Stopping or stopped for a red (or amber) light.
@@ -144,9 +146,10 @@ pub enum DriveReason {
 }
 
 impl DriveReason {
-    pub const ALL: [DriveReason; 7] = [
+    pub const ALL: [DriveReason; 8] = [
         DriveReason::Free,
         DriveReason::Curve,
+        DriveReason::SpeedLimit,
         DriveReason::Following,
         DriveReason::RedLight,
         DriveReason::Yielding,
@@ -159,6 +162,7 @@ impl DriveReason {
         match self {
             DriveReason::Free => "free",
             DriveReason::Curve => "curve",
+            DriveReason::SpeedLimit => "speed_limit",
             DriveReason::Following => "following",
             DriveReason::RedLight => "red_light",
             DriveReason::Yielding => "yielding",
@@ -192,6 +196,11 @@ pub struct ExpertRecord {
     /// The next traffic light ahead within [`EXPERT_LOOKAHEAD_M`]: its state
     /// and the distance from the ego to its stop line.
     pub light: Option<(LightState, f32)>,
+    /// The next speed limit sign ahead within [`EXPERT_LOOKAHEAD_M`]: the
+    /// limit it posts (m/s) and the distance from the ego's front to it;
+    /// absent in older sequences.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_sign: Option<(f32, f32)>,
     /// The vehicle ahead in the ego lane within [`EXPERT_LOOKAHEAD_M`]: the
     /// gap from the ego's front to its back, and its speed.
     pub lead: Option<(f32, f32)>,
@@ -473,6 +482,7 @@ mod tests {
                 road_speed_mps: 11.0,
                 road_speed_ahead_mps: vec![11.0, 10.0, 8.5],
                 light: Some((LightState::Amber, 12.5)),
+                speed_sign: (index == 1).then_some((8.3, 40.0)),
                 lead: None,
                 stop_m: Some(12.5),
                 plan: (index == 3).then(|| ExpertPlan {

@@ -1,6 +1,7 @@
 //! Finds, in the default dataset, a frame of each situation the expert
 //! drives by (a red light by day and by night, a zebra crossing someone is
-//! on, a queue, a parked car sticking out into the lane) from its labels,
+//! on, a queue, a speed limit sign by day and by night, a parked
+//! car sticking out into the lane) from its labels,
 //! and saves its camera image at half width, for people to look at.
 //!
 //! `cargo run --release -p fusenav-synth --example expert_gallery -- OUT_DIR`
@@ -35,6 +36,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             && r.light
                 .is_some_and(|(state, gap)| state == LightState::Red && (8.0..20.0).contains(&gap))
     };
+    // A speed limit sign near enough to read.
+    let sign_ahead = |r: &ExpertRecord| {
+        r.speed_sign
+            .is_some_and(|(_, gap)| (10.0..15.0).contains(&gap))
+    };
     let situations = [
         Situation {
             name: "red_light_day",
@@ -59,6 +65,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     && r.speed_mps < 0.3
                     && r.lead.is_some_and(|(gap, _)| gap < 6.0)
             },
+        },
+        Situation {
+            name: "speed_sign_day",
+            light: Light::Day,
+            shows: sign_ahead,
+        },
+        Situation {
+            name: "speed_sign_night",
+            light: Light::Night,
+            shows: sign_ahead,
         },
         Situation {
             name: "obstacle",

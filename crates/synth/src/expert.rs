@@ -44,6 +44,9 @@ pub struct SpeedProfile {
     step_m: f32,
     /// The stretch's speed limit.
     limit: Vec<f32>,
+    /// The limits alone with braking ahead: below `limit` where a lower
+    /// one follows.
+    posted: Vec<f32>,
     /// The speed allowed, curves and braking ahead included.
     allowed: Vec<f32>,
     /// The same without the obstacles.
@@ -79,9 +82,12 @@ impl SpeedProfile {
             .map(|i| limits[i].min((style.lateral_accel / curvature(i).max(1e-6)).sqrt()))
             .collect();
         brake_ahead(&mut allowed, step_m, style);
+        let mut posted = limits.to_vec();
+        brake_ahead(&mut posted, step_m, style);
         Self {
             step_m,
             limit: limits.to_vec(),
+            posted,
             unobstructed: allowed.clone(),
             allowed,
         }
@@ -121,6 +127,13 @@ impl SpeedProfile {
 
     pub fn limit(&self, s: f32) -> f32 {
         self.limit[self.index(s)]
+    }
+
+    /// Whether a lower limit ahead, not a curve, holds the road's speed
+    /// below the limit at `s`.
+    pub fn slowing_for_limit(&self, s: f32) -> bool {
+        let i = self.index(s);
+        self.posted[i] < self.limit[i] - 0.5 && self.posted[i] <= self.unobstructed[i] + 0.25
     }
 
     /// The end of the road.
@@ -220,6 +233,8 @@ pub struct Vehicle {
 #[derive(Clone, Debug, Default)]
 pub struct ExpertWorld {
     pub lights: Vec<TrafficLight>,
+    /// The speed limit signs: (arc length, posted limit).
+    pub speed_signs: Vec<(f32, f32)>,
     pub crossings: Vec<Crossing>,
     pub walkers: Vec<Walker>,
     pub vehicles: Vec<Vehicle>,
@@ -319,6 +334,13 @@ impl ExpertWorld {
     }
 
     /// The next light ahead of `front` within the lookahead, for the labels.
+    fn speed_sign_ahead(&self, front: f32) -> Option<(f32, f32)> {
+        self.speed_signs
+            .iter()
+            .map(|&(s, limit)| (limit, s - front))
+            .find(|(_, gap)| (0.0..EXPERT_LOOKAHEAD_M).contains(gap))
+    }
+
     fn light_ahead(&self, front: f32, t: f32) -> Option<(LightState, f32)> {
         self.lights
             .iter()
@@ -611,6 +633,7 @@ fn record(view: &View, ego: &Mover, active: &[(usize, Mover)], t: f32) -> Expert
         // The obstacle brakes the ego, or holds it.
         Some(o) if interaction > 0.15 || (ego.v < 0.5 && o.gap_m < 15.0) => o.reason,
         _ if profile.obstructed(ego.s) => DriveReason::Obstacle,
+        _ if profile.slowing_for_limit(ego.s) => DriveReason::SpeedLimit,
         _ if road_speed < profile.limit(ego.s) - 0.5 => DriveReason::Curve,
         _ => DriveReason::Free,
     };
@@ -625,6 +648,7 @@ fn record(view: &View, ego: &Mover, active: &[(usize, Mover)], t: f32) -> Expert
             .map(|k| profile.allowed(ego.s + k as f32 * ROAD_AHEAD_STEP_M))
             .collect(),
         light: world.light_ahead(front, t),
+        speed_sign: world.speed_sign_ahead(front),
         lead,
         stop_m,
         plan: None,
@@ -700,6 +724,47 @@ mod tests {
             .filter(|r| r.reason == DriveReason::Curve)
             .count();
         assert!(slowing > 10, "{slowing} frames labelled curve before it");
+    }
+
+    #[test]
+    fn it_slows_to_a_lower_limit_before_its_sign_and_says_why() {
+        let style = DriverStyle::default();
+        // 50 km/h, then 30 km/h from the sign at 300 m on a straight road.
+        let limits: Vec<f32> = (0..1200)
+            .map(|i| if i as f32 * 0.5 < 300.0 { 13.9 } else { 8.3 })
+            .collect();
+        let profile = SpeedProfile::new(0.5, &[0.0; 1200], &limits, &style);
+        let world = ExpertWorld {
+            speed_signs: vec![(300.0, 8.3)],
+            ..ExpertWorld::default()
+        };
+        let drive = drive(&profile, &world, &style, 0.0, true, 400);
+        let v = speeds(&drive);
+        let at_sign = drive
+            .s
+            .iter()
+            .position(|&s| s + EGO_FRONT_M >= 300.0)
+            .unwrap();
+        // IDM lags a falling desired speed by a little.
+        assert!(v[at_sign] < 8.3 + 1.0, "{} m/s at the sign", v[at_sign]);
+        let before = drive.s.iter().position(|&s| s >= 200.0).unwrap();
+        assert!(v[before] > 13.0, "{} m/s 100 m before it", v[before]);
+        let slowing: Vec<_> = drive.records[..at_sign]
+            .iter()
+            .filter(|r| r.reason == DriveReason::SpeedLimit)
+            .collect();
+        assert!(
+            slowing.len() > 10,
+            "{} frames slowing for the limit",
+            slowing.len()
+        );
+        // Its sign is ahead on every one of them, posting the new limit.
+        assert!(slowing.iter().all(|r| r
+            .speed_sign
+            .is_some_and(|(limit, gap)| limit == 8.3 && gap > 0.0)));
+        assert!(drive.records[..at_sign]
+            .iter()
+            .all(|r| r.reason != DriveReason::Curve));
     }
 
     #[test]

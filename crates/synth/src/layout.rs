@@ -48,12 +48,8 @@ const FACADE_COLOURS: [Rgb; 7] = [
     [0.5, 0.36, 0.22],
     [0.38, 0.4, 0.36],
 ];
-const SIGN_COLOURS: [Rgb; 4] = [
-    [0.02, 0.08, 0.4],
-    [0.5, 0.02, 0.02],
-    [0.7, 0.7, 0.7],
-    [0.6, 0.45, 0.02],
-];
+/// Other signs than the speed limits: none in the colours of those.
+const SIGN_COLOURS: [Rgb; 3] = [[0.02, 0.08, 0.4], [0.5, 0.02, 0.02], [0.6, 0.45, 0.02]];
 
 /// The static scenery of a world.
 pub struct Layout {

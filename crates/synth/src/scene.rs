@@ -8,7 +8,7 @@ use crate::geometry::{Aabb, Ray, ShapeHit, V3};
 use crate::materials::{ground_surface, Conditions, Surface};
 use crate::objects::{AgentState, Primitive, UprightBox};
 use crate::road::{RoadNetwork, RoadSample};
-use crate::traffic::Signal;
+use crate::traffic::{Signal, SpeedSign};
 
 /// Object id of the ground and the sky in id buffers.
 pub const NO_OBJECT: u32 = 0;
@@ -44,6 +44,8 @@ pub struct World {
     /// Traffic signals; their poles and housings are among the statics,
     /// their lamps change with time.
     pub signals: Vec<Signal>,
+    /// Speed limit signs, among the statics too.
+    pub speed_signs: Vec<SpeedSign>,
 }
 
 pub enum HitKind<'a> {

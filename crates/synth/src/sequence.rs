@@ -120,6 +120,7 @@ impl<'c> SequenceRenderer<'c> {
         let obstacles = plan.as_ref().map_or_else(Vec::new, |p| p.obstacles.clone());
         let mut layout = lay_out(streets, &keep_clear, &obstacles, &mut rng);
         let mut signals = Vec::new();
+        let mut speed_signs = Vec::new();
         let mut expert = None;
         let mut expert_knowledge = None;
         let mut agents = Vec::new();
@@ -149,6 +150,10 @@ impl<'c> SequenceRenderer<'c> {
             for signal in &plan.signals {
                 layout.primitives.extend(signal.fixture());
             }
+            for sign in &plan.speed_signs {
+                layout.primitives.extend(sign.fixture());
+            }
+            speed_signs = plan.speed_signs;
             layout.roads.set_paint(plan.paint);
             signals = plan.signals;
             expert = Some(drive.records);
@@ -176,6 +181,7 @@ impl<'c> SequenceRenderer<'c> {
             parked: layout.parked,
             agents,
             signals,
+            speed_signs,
         };
         Ok(Self {
             config,

@@ -2,7 +2,8 @@
 //! sequence's seed: speed limits per stretch, traffic lights at junctions
 //! and at some mid-block crossings, zebra crossings with pedestrians, and
 //! vehicles that enter the ego lane ahead. Also what the sensors see of it:
-//! signal poles and heads, and the paint of stop lines and zebras.
+//! the signs that post each limit, signal poles and heads, and the paint of
+//! stop lines and zebras.
 
 use fusenav_kitti::sidecar::{LightState, Traffic};
 use rand::{Rng, RngCore};
@@ -12,14 +13,33 @@ use crate::expert::{
     CROSSING_STOP_M,
 };
 use crate::geometry::{Shape, V3};
-use crate::materials::Material;
+use crate::materials::{Material, Rgb};
 use crate::objects::Primitive;
 use crate::road::{Paint, Road, PROFILE};
 
 /// Spacing of the speed profile's samples.
 const PROFILE_STEP_M: f32 = 0.5;
 /// Speed limits of the stretches: 30, 40 and 50 km/h.
-const SPEED_LIMITS_MPS: [f32; 3] = [8.3, 11.1, 13.9];
+pub const SPEED_LIMITS_MPS: [f32; 3] = [8.3, 11.1, 13.9];
+/// The face of the sign that posts each limit. The network sees the image
+/// at a third of KITTI's resolution, where digits do not survive, so the
+/// limit is the face's colour (none of the other signs' colours); the LiDAR
+/// sees the same plate for every limit.
+pub const SPEED_SIGN_FACES: [Rgb; 3] = [[0.6, 0.05, 0.6], [0.05, 0.55, 0.6], [0.85, 0.85, 0.85]];
+/// A stretch that begins at a junction is posted this far past its centre,
+/// clear of the side road and, after a turn, in view before the ego reaches
+/// it; the new limit holds from the sign on.
+const SIGN_PAST_JUNCTION_M: f32 = 25.0;
+/// Signs keep this far from crossings and stop lines, and the obstacles
+/// (parked cars that stick out) this far from signs.
+const SIGN_CLEARANCE_M: f32 = 10.0;
+/// Where a sign's pole stands (on the right sidewalk) and the height and
+/// half size of its plate: larger than a real one (0.6-0.75 m across), as
+/// the lamps are, to be seen far enough ahead to brake for.
+const SIGN_D_M: f32 = PROFILE.right_edge - 0.6;
+const SIGN_PLATE_Z_M: f32 = 2.5;
+const SIGN_PLATE_HALF_M: f32 = 0.5;
+const SIGN_FACE_HALF_M: f32 = 0.38;
 /// The stop line of a junction's light, before the junction's centre.
 const JUNCTION_STOP_M: f32 = 12.0;
 /// Mid-block crossings are this far apart, at least and at most.
@@ -65,8 +85,23 @@ pub struct Signal {
     pub id: u32,
 }
 
+/// A speed limit sign: a pole on the right sidewalk with a dark-rimmed
+/// plate whose face's colour posts the limit from here on.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpeedSign {
+    /// Arc length along the ego road where the limit begins.
+    pub s: f32,
+    pub limit_mps: f32,
+    /// Ground point of the pole.
+    pub pole: V3,
+    /// The road's heading there; the plate faces against it.
+    pub heading: f32,
+    pub id: u32,
+}
+
 pub struct TrafficPlan {
     pub profile: SpeedProfile,
+    pub speed_signs: Vec<SpeedSign>,
     /// Arc lengths of the parked cars that stick out into the ego lane.
     pub obstacles: Vec<f32>,
     pub world: ExpertWorld,
@@ -75,12 +110,13 @@ pub struct TrafficPlan {
 }
 
 impl TrafficPlan {
-    /// Arc lengths of the crossings and the signal poles, where the
-    /// scenery leaves room.
+    /// Arc lengths of the crossings, the signal poles and the speed
+    /// signs, where the scenery leaves room.
     pub fn keep_clear(&self) -> Vec<f32> {
         let crossings = self.world.crossings.iter().map(|c| c.s);
         let lights = self.world.lights.iter().map(|l| l.s + SIGNAL_BEYOND_LINE_M);
-        crossings.chain(lights).collect()
+        let signs = self.speed_signs.iter().map(|sign| sign.s);
+        crossings.chain(lights).chain(signs).collect()
     }
 }
 
@@ -100,24 +136,28 @@ pub fn plan(
     let headings: Vec<f32> = (0..samples)
         .map(|i| road.sample(i as f32 * PROFILE_STEP_M).1)
         .collect();
-    // A new limit at every junction and now and then between.
-    let mut limits = Vec::with_capacity(samples);
-    let mut limit = SPEED_LIMITS_MPS[rng.random_range(0..SPEED_LIMITS_MPS.len())];
+    // A new limit at every junction and now and then between, posted on a
+    // sign where it begins.
+    let first_limit = SPEED_LIMITS_MPS[rng.random_range(0..SPEED_LIMITS_MPS.len())];
+    let mut postings: Vec<(f32, f32, bool)> = Vec::new();
     let mut next_change = rng.random_range(150.0..400.0f32);
     for i in 0..samples {
         let s = i as f32 * PROFILE_STEP_M;
-        if s > next_change
-            || junctions
-                .iter()
-                .any(|j| (j - s).abs() < PROFILE_STEP_M / 2.0)
-        {
-            limit = SPEED_LIMITS_MPS[rng.random_range(0..SPEED_LIMITS_MPS.len())];
+        let at_junction = junctions
+            .iter()
+            .any(|j| (j - s).abs() < PROFILE_STEP_M / 2.0);
+        if s > next_change || at_junction {
+            let limit = SPEED_LIMITS_MPS[rng.random_range(0..SPEED_LIMITS_MPS.len())];
+            let posted = if at_junction {
+                s + SIGN_PAST_JUNCTION_M
+            } else {
+                s
+            };
+            postings.push((posted, limit, at_junction));
             next_change = s + rng.random_range(150.0..400.0f32);
         }
-        limits.push(limit);
     }
     let style = DriverStyle::default();
-    let profile = SpeedProfile::new(PROFILE_STEP_M, &headings, &limits, &style);
 
     let mut world = ExpertWorld::default();
     let mut paint = Vec::new();
@@ -151,6 +191,27 @@ pub fn plan(
         s += rng.random_range(CROSSING_SPACING_M.0..CROSSING_SPACING_M.1);
     }
     world.lights.sort_by(|a, b| a.s.total_cmp(&b.s));
+    let speed_signs = post_limits(
+        road,
+        &postings,
+        &world,
+        first_id + world.lights.len() as u32,
+    );
+    world.speed_signs = speed_signs
+        .iter()
+        .map(|sign| (sign.s, sign.limit_mps))
+        .collect();
+    let limits: Vec<f32> = (0..samples)
+        .map(|i| {
+            let s = i as f32 * PROFILE_STEP_M;
+            speed_signs
+                .iter()
+                .rev()
+                .find(|sign| sign.s <= s)
+                .map_or(first_limit, |sign| sign.limit_mps)
+        })
+        .collect();
+    let profile = SpeedProfile::new(PROFILE_STEP_M, &headings, &limits, &style);
     // Now and then a parked car sticks out into the lane, away from
     // junctions, crossings and stop lines.
     let mut obstacles = Vec::new();
@@ -158,7 +219,10 @@ pub fn plan(
     while s < length - 30.0 {
         let clear = junctions.iter().all(|j| (j - s).abs() > 30.0)
             && world.crossings.iter().all(|c| (c.s - s).abs() > 20.0)
-            && world.lights.iter().all(|l| (l.s - s).abs() > 20.0);
+            && world.lights.iter().all(|l| (l.s - s).abs() > 20.0)
+            && speed_signs
+                .iter()
+                .all(|sign| (sign.s - s).abs() > SIGN_CLEARANCE_M);
         if clear && rng.random_bool(0.6) {
             obstacles.push(s);
         }
@@ -264,11 +328,60 @@ pub fn plan(
         .collect();
     TrafficPlan {
         profile,
+        speed_signs,
         obstacles,
         world,
         signals,
         paint,
     }
+}
+
+/// The signs of `postings` (arc length, limit, whether at a junction) on
+/// `road`: a mid-block one moved on past any crossing or stop line it would
+/// stand at, one that a later one would stand too close to left out.
+fn post_limits(
+    road: &Road,
+    postings: &[(f32, f32, bool)],
+    world: &ExpertWorld,
+    first_id: u32,
+) -> Vec<SpeedSign> {
+    let blockers: Vec<f32> = world
+        .crossings
+        .iter()
+        .map(|c| c.s)
+        .chain(world.lights.iter().map(|l| l.s))
+        .collect();
+    let mut placed: Vec<(f32, f32)> = Vec::new();
+    for &(mut s, limit, at_junction) in postings {
+        if !at_junction {
+            while let Some(b) = blockers.iter().find(|&&b| (b - s).abs() < SIGN_CLEARANCE_M) {
+                s = b + SIGN_CLEARANCE_M;
+            }
+        }
+        if placed
+            .last()
+            .is_some_and(|&(last, _)| s < last + 2.0 * SIGN_CLEARANCE_M)
+        {
+            placed.pop();
+        }
+        if s < road.length() {
+            placed.push((s, limit));
+        }
+    }
+    placed
+        .into_iter()
+        .enumerate()
+        .map(|(k, (s, limit_mps))| {
+            let (pole, heading) = road.offset_point(s, SIGN_D_M);
+            SpeedSign {
+                s,
+                limit_mps,
+                pole,
+                heading,
+                id: first_id + k as u32,
+            }
+        })
+        .collect()
 }
 
 /// A seeded signal plan.
@@ -288,6 +401,57 @@ fn next_red(cycle: &LightCycle, t: f32) -> f32 {
         at += 0.25;
     }
     at + 0.5
+}
+
+impl SpeedSign {
+    /// The colour of the face that posts `limit_mps`.
+    pub fn face(limit_mps: f32) -> Rgb {
+        let k = SPEED_LIMITS_MPS
+            .iter()
+            .position(|&l| l == limit_mps)
+            .expect("a limit of SPEED_LIMITS_MPS");
+        SPEED_SIGN_FACES[k]
+    }
+
+    /// The pole, the plate's dark rim and its coloured face.
+    pub fn fixture(&self) -> Vec<Primitive> {
+        let towards_ego = V3::new(-self.heading.cos(), -self.heading.sin(), 0.0);
+        let plate = self.pole + V3::new(0.0, 0.0, SIGN_PLATE_Z_M);
+        let part = |shape, colour| Primitive {
+            shape,
+            material: Material::SignFace { colour },
+            object: self.id,
+        };
+        vec![
+            Primitive {
+                shape: Shape::Cylinder {
+                    x: self.pole.x,
+                    y: self.pole.y,
+                    radius: 0.05,
+                    z0: self.pole.z - 0.2,
+                    z1: plate.z,
+                },
+                material: Material::Metal,
+                object: self.id,
+            },
+            part(
+                Shape::yaw_box(
+                    plate,
+                    V3::new(0.02, SIGN_PLATE_HALF_M, SIGN_PLATE_HALF_M),
+                    self.heading,
+                ),
+                [0.08, 0.08, 0.08],
+            ),
+            part(
+                Shape::yaw_box(
+                    plate + towards_ego * 0.03,
+                    V3::new(0.015, SIGN_FACE_HALF_M, SIGN_FACE_HALF_M),
+                    self.heading,
+                ),
+                Self::face(self.limit_mps),
+            ),
+        ]
+    }
 }
 
 impl Signal {

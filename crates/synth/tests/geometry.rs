@@ -237,3 +237,101 @@ fn pedestrians_are_on_the_carriageway_only_while_crossing() {
         }
     }
 }
+
+/// The expert's speed limit changes only where a sign on the right sidewalk
+/// posts the new limit in the colour of its face: on a straight road that
+/// sign is the only cause of its speed change, and only the camera reads it.
+#[test]
+fn every_change_of_the_speed_limit_is_posted_on_a_sign() {
+    use fusenav_synth::traffic::SpeedSign;
+    let config = config();
+    let mut changes = 0;
+    for renderer in renderers(&config) {
+        let world = &renderer.world;
+        let profile = &renderer.expert_knowledge.as_ref().unwrap().profile;
+        let (first, last) = (
+            renderer.trajectory.ego_s[0],
+            renderer.trajectory.ego_s[renderer.len() - 1] + 60.0,
+        );
+        let step = 0.5;
+        let mut s = first;
+        while s < last {
+            let limit = profile.limit(s + step);
+            if limit != profile.limit(s) {
+                changes += 1;
+                let sign = world
+                    .speed_signs
+                    .iter()
+                    .find(|sign| (sign.s - s).abs() <= step);
+                assert!(
+                    sign.is_some_and(|sign| sign.limit_mps == limit),
+                    "sequence {}: the limit changes to {limit} m/s at {s:.1} m with no sign posting it",
+                    renderer.sequence.id
+                );
+            }
+            s += step;
+        }
+        for sign in &world.speed_signs {
+            let zone = world.roads.query(sign.pole.x, sign.pole.y).map(|q| q.zone);
+            assert_eq!(
+                zone,
+                Some(Zone::Sidewalk),
+                "sequence {}: the sign at {:.1} m stands off the sidewalk",
+                renderer.sequence.id,
+                sign.s
+            );
+            let faces = world.statics.items().iter().filter(|p| {
+                p.object == sign.id
+                    && p.material
+                        == Material::SignFace {
+                            colour: SpeedSign::face(sign.limit_mps),
+                        }
+            });
+            assert_eq!(faces.count(), 1, "sign {} has its face", sign.id);
+        }
+    }
+    assert!(
+        changes >= 2,
+        "the test drives change their limit ({changes} times)"
+    );
+}
+
+/// Every speed limit sign the ego drives up to is in the camera's image,
+/// unhidden, while it is still 12-25 m ahead: the camera sees the cause
+/// before the expert acts on it (a sign just past a junction stood out of
+/// view until the ego had turned).
+#[test]
+fn every_speed_limit_sign_is_seen_before_the_ego_reaches_it() {
+    use fusenav_synth::expert::EGO_FRONT_M;
+    let config = config();
+    let mut seen = 0;
+    for renderer in renderers(&config) {
+        let records = renderer.expert.as_ref().unwrap();
+        for sign in &renderer.world.speed_signs {
+            // The frame nearest the sign with it 12-25 m ahead.
+            let frame = (0..renderer.len()).rev().find(|&f| {
+                records[f].speed_sign.is_some_and(|(_, gap)| {
+                    let at = renderer.trajectory.ego_s[f] + EGO_FRONT_M + gap;
+                    (at - sign.s).abs() < 0.5 && (12.0..25.0).contains(&gap)
+                })
+            });
+            let Some(frame) = frame else {
+                continue;
+            };
+            let render = renderer.frame(frame).render;
+            let pixels = render
+                .object_ids
+                .iter()
+                .filter(|&&id| id == sign.id)
+                .count();
+            assert!(
+                pixels >= 4,
+                "sequence {} frame {frame}: the sign at {:.1} m shows on {pixels} pixels",
+                renderer.sequence.id,
+                sign.s
+            );
+            seen += 1;
+        }
+    }
+    assert!(seen >= 2, "the test drives pass {seen} signs");
+}
