@@ -3,13 +3,14 @@
 //! the step is rendered again from the ego's pose): the camera with the
 //! plan, and a bird's-eye view with the scan, the plan, the controller's
 //! aim point (blue), the other agents, the parked cars, the lights at their stop
-//! lines and the ego's box. A step with an infraction has a red border.
+//! lines, the speed limit signs in their faces' colours and the ego's box. A step with an infraction has a red border.
 
 use fusenav_core::Pose;
 use fusenav_eval::draw::{bird_view, bird_view_mark, bird_view_outline, border, camera_view, tile};
 use fusenav_kitti::sidecar::{BevGrid, LightState, ObjectClass};
 use fusenav_synth::objects::{ego_box, UprightBox};
 use fusenav_synth::scene::FrameScene;
+use fusenav_synth::traffic::SpeedSign;
 use fusenav_synth::SequenceRenderer;
 use image::{Rgb, RgbImage};
 
@@ -80,6 +81,15 @@ pub fn step_picture(world: &SequenceRenderer, result: &RouteResult, k: usize) ->
                 light_colour(state),
             );
         }
+    }
+    for sign in &world.world.speed_signs {
+        let face = SpeedSign::face(sign.limit_mps).map(|c| (c * 255.0).round() as u8);
+        bird_view_mark(
+            &mut bev,
+            to_ego(pose, sign.pole.x, sign.pole.y, pose.translation.z),
+            3.0,
+            Rgb(face),
+        );
     }
     outline(&mut bev, pose, &ego_box(pose), EGO);
     let mut picture = tile(&[&camera, &bev], true);
