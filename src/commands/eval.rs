@@ -14,7 +14,7 @@ use fusenav_core::se3::cam0_pose_from_velo_pose;
 use fusenav_data::corrupt::{Corruption, SEVERITIES};
 use fusenav_data::SampleSet;
 use fusenav_eval::baseline::Baseline;
-use fusenav_eval::conditions::{is_causal, PaperScenario, Scenario};
+use fusenav_eval::conditions::{is_causal, is_sign_decided, PaperScenario, Scenario};
 use fusenav_eval::evaluate::SequenceOdometry;
 use fusenav_eval::report::summary_table;
 use fusenav_eval::robustness::{corruption_robustness, scenario_robustness};
@@ -221,11 +221,6 @@ fn frame_range(odometry: &SequenceOdometry) -> String {
     )
 }
 
-/// A speed sign decides a frame when it is reached (or braked for) within
-/// the waypoints' horizon and posts a limit this far from the ego's speed.
-const SIGN_SPEED_GAP_MPS: f32 = 1.0;
-const HORIZON_S: f32 = 2.0;
-
 /// Per model, the metrics over the frames of each reason the expert driver
 /// labelled, over the causal frames and the others (SPEC §7), and over
 /// those the past motion or a speed sign decides (generated data only;
@@ -260,22 +255,9 @@ fn reason_tables(results: &[ModelResults]) -> String {
         if let Some(summary) = r.clean.summary(|f| f.tags.is_some() && !f.extrapolable) {
             rows.push(("not extrapolable".to_string(), summary));
         }
-        // A sign reached within the horizon, or braked for within it, posts
-        // a limit away from the ego's speed: what only the camera reads.
-        let comfort_decel = fusenav_core::driving::DriverStyle::default().comfort_decel;
-        let sign_decides = |f: &fusenav_eval::FrameResult| {
-            f.tags
-                .as_ref()
-                .and_then(|t| t.expert.as_ref())
-                .is_some_and(|e| {
-                    e.speed_sign.is_some_and(|(limit, gap)| {
-                        let v = e.speed_mps;
-                        let braking = (v * v - limit * limit).max(0.0) / (2.0 * comfort_decel);
-                        (limit - v).abs() > SIGN_SPEED_GAP_MPS && gap < v * HORIZON_S + braking
-                    })
-                })
-        };
-        if let Some(summary) = r.clean.summary(sign_decides) {
+        let sign_decided =
+            |f: &fusenav_eval::FrameResult| f.tags.as_ref().and_then(is_sign_decided) == Some(true);
+        if let Some(summary) = r.clean.summary(sign_decided) {
             rows.push(("speed sign within 2 s".to_string(), summary));
         }
         if !rows.is_empty() {

@@ -3,7 +3,8 @@
 //! the step is rendered again from the ego's pose): the camera with the
 //! plan, and a bird's-eye view with the scan, the plan, the controller's
 //! aim point (blue), the other agents, the parked cars, the lights at their stop
-//! lines, the speed limit signs in their faces' colours and the ego's box. A step with an infraction has a red border.
+//! lines, the speed limit signs in their faces' colours and the ego's box. A
+//! step with an infraction has a red border.
 
 use fusenav_core::Pose;
 use fusenav_eval::draw::{bird_view, bird_view_mark, bird_view_outline, border, camera_view, tile};

@@ -1,7 +1,8 @@
 //! The scenarios of docs/metrics.md and the paper's Fig. 3, from the
 //! generator's per-frame tags.
 
-use fusenav_core::nav::{Waypoints, WAYPOINT_STRIDE};
+use fusenav_core::driving::DriverStyle;
+use fusenav_core::nav::{Waypoints, HORIZON, WAYPOINT_STRIDE};
 use fusenav_kitti::sidecar::{DriveReason, FrameRecord, Light, Traffic, Weather};
 use fusenav_kitti::times::ASSUMED_RATE_HZ;
 use serde::Serialize;
@@ -120,6 +121,26 @@ pub fn is_causal(tags: &FrameRecord, waypoints_true: &Waypoints) -> Option<bool>
         expert.reason != DriveReason::Free
             && (final_speed - expert.speed_mps).abs() > CAUSAL_SPEED_CHANGE_MPS,
     )
+}
+
+/// A decided-by-sign frame's gap between the posted limit and the expert's
+/// speed.
+pub const SIGN_SPEED_GAP_MPS: f32 = 1.0;
+
+/// Whether a speed sign decides the frame: the next sign, reached within the
+/// waypoints' horizon at the expert's speed (or braked for within it, at the
+/// comfortable deceleration), posts a limit more than
+/// [`SIGN_SPEED_GAP_MPS`] from that speed: what only the camera reads. None
+/// without the expert's label.
+pub fn is_sign_decided(tags: &FrameRecord) -> Option<bool> {
+    let expert = tags.expert.as_ref()?;
+    let horizon_s = HORIZON as f32 / ASSUMED_RATE_HZ as f32;
+    let comfort_decel = DriverStyle::default().comfort_decel;
+    let v = expert.speed_mps;
+    Some(expert.speed_sign.is_some_and(|(limit, gap)| {
+        let braking = (v * v - limit * limit).max(0.0) / (2.0 * comfort_decel);
+        (limit - v).abs() > SIGN_SPEED_GAP_MPS && gap < v * horizon_s + braking
+    }))
 }
 
 #[cfg(test)]

@@ -333,7 +333,8 @@ impl ExpertWorld {
             .min_by(|a, b| a.gap_m.total_cmp(&b.gap_m))
     }
 
-    /// The next light ahead of `front` within the lookahead, for the labels.
+    /// The next speed sign ahead of `front` within the lookahead (the signs
+    /// lie in order along the road), for the labels.
     fn speed_sign_ahead(&self, front: f32) -> Option<(f32, f32)> {
         self.speed_signs
             .iter()
@@ -341,6 +342,7 @@ impl ExpertWorld {
             .find(|(_, gap)| (0.0..EXPERT_LOOKAHEAD_M).contains(gap))
     }
 
+    /// The next light ahead of `front` within the lookahead, for the labels.
     fn light_ahead(&self, front: f32, t: f32) -> Option<(LightState, f32)> {
         self.lights
             .iter()
