@@ -4,7 +4,9 @@
 # fusenav's end-to-end rate (`fusenav run`: reading, decoding, preprocessing
 # with the registration, the network, the output) against the twin's
 # network alone; then an optimiser step of the training recipe at batch 16
-# (`fusenav model train-step`, `torch_twin.py --train-step`) in samples/s.
+# (`fusenav model train-step`, `torch_twin.py --train-step`) in samples/s, of
+# single samples in both (the twin does not share frames between the windows
+# of consecutive samples, as the campaign's configs do).
 #
 #   bench/compare.sh            # from anywhere; needs PyTorch for ${PYTHON:-python3}
 #   PYTHON=.venv/bin/python FUSENAV=target/release/fusenav bench/compare.sh
@@ -59,8 +61,8 @@ torch_train_out=$("$python" bench/torch_twin.py --threads "$threads" --train-ste
 printf '%s\n' "$torch_train_out"
 torch_train_json=$(printf '%s\n' "$torch_train_out" | tail -n 1)
 
-echo "== fusenav model train-step --threads $threads"
-fusenav_train_out=$("$fusenav" model train-step --threads "$threads")
+echo "== fusenav model train-step --consecutive 1 --threads $threads"
+fusenav_train_out=$("$fusenav" model train-step --consecutive 1 --threads "$threads")
 printf '%s\n' "$fusenav_train_out"
 fusenav_train_json=$(printf '%s\n' "$fusenav_train_out" | tail -n 1)
 

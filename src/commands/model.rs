@@ -45,6 +45,10 @@ pub struct TrainStepArgs {
     /// Timed steps, after two untimed ones.
     #[arg(long, default_value_t = 10)]
     repeats: usize,
+    /// The batch in runs of this many consecutive samples, which share
+    /// frames (default: the config's `consecutive_samples`).
+    #[arg(long)]
+    consecutive: Option<usize>,
     /// Threads of the backend's pool (default: the machine's cores).
     #[arg(long)]
     threads: Option<usize>,
@@ -109,9 +113,13 @@ fn train_step(args: &TrainStepArgs, threads: usize) -> anyhow::Result<()> {
     let steps = network.steps();
     let (root, drive) = fixture_drive()?;
     let calib = read_raw_calib(&root)?;
-    // Frames 0..T of the drive make a window; the batch repeats it (the
-    // shapes, and so the work, are a real sample's).
-    let frames = (0..steps)
+    let run = args
+        .consecutive
+        .unwrap_or(config.recipe.consecutive_samples)
+        .clamp(1, batch_size);
+    // Frames 0..T + run - 1 of the drive make a run of windows; the batch
+    // repeats it (the shapes, and so the work, are real samples').
+    let frames = (0..steps + run - 1)
         .map(|k| {
             let image = read_image(&drive.join(format!("image_02/data/{k:010}.png")))?;
             let scan = read_scan(&drive.join(format!("velodyne_points/data/{k:010}.bin")))?;
@@ -125,9 +133,9 @@ fn train_step(args: &TrainStepArgs, threads: usize) -> anyhow::Result<()> {
             )?)
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
-    let sample = Prepared {
+    let sample = |j: usize| Prepared {
         input: NavSample {
-            frames,
+            frames: frames[j..j + steps].to_vec(),
             goal: [30.0, 2.0],
             // Accelerating and turning in: every motion feature is read.
             motions: std::array::from_fn(|age| {
@@ -142,13 +150,14 @@ fn train_step(args: &TrainStepArgs, threads: usize) -> anyhow::Result<()> {
             bev: (0..64 * 64).map(|c| (c % 7 == 0) as u8).collect(),
             health: [1.0, 1.0],
         },
+        follows_previous: j > 0,
     };
+    let batch: Vec<Prepared> = (0..batch_size).map(|i| sample(i % run)).collect();
     let mut optim = fusenav_train::trainer::new_optimizer(&config);
     let mut times = Vec::with_capacity(args.repeats);
     for i in 0..args.repeats + 2 {
         let started = std::time::Instant::now();
-        let batch = vec![sample.clone(); batch_size];
-        let (_, _, grads) = batch_gradients(&network, batch, &device, &[], &config.loss)?;
+        let (_, _, grads) = batch_gradients(&network, batch.clone(), &device, &[], &config.loss)?;
         network = optimise(network, &mut optim, config.recipe.learning_rate, grads);
         if i >= 2 {
             times.push(started.elapsed().as_secs_f64() * 1e3);
@@ -159,8 +168,8 @@ fn train_step(args: &TrainStepArgs, threads: usize) -> anyhow::Result<()> {
     let p90 = times[(times.len() * 9 / 10).min(times.len() - 1)];
     let samples_per_s = batch_size as f64 * 1e3 / median;
     println!(
-        "{}: optimiser step at batch {batch_size} ({steps} frames a sample), {threads} threads: \
-         {median:.0} ms median, {p90:.0} ms p90 over {} steps; {samples_per_s:.2} samples/s",
+        "{}: optimiser step at batch {batch_size} ({steps} frames a sample, runs of {run}), \
+         {threads} threads: {median:.0} ms median, {p90:.0} ms p90 over {} steps; {samples_per_s:.2} samples/s",
         config.model.variant,
         times.len()
     );
@@ -169,6 +178,7 @@ fn train_step(args: &TrainStepArgs, threads: usize) -> anyhow::Result<()> {
         serde_json::json!({
             "variant": config.model.variant,
             "batch": batch_size,
+            "consecutive": run,
             "threads": threads,
             "step_ms_median": median,
             "step_ms_p90": p90,

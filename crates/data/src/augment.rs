@@ -102,29 +102,42 @@ impl AugmentConfig {
 /// a loader's work wasted. Run after [`corrupt`], which drops that motion
 /// where it corrupts the LiDAR.
 pub fn augment(sample: &mut SampleData, config: &AugmentConfig, rng: &mut impl Rng) {
-    if rng.random_bool(config.flip_prob.clamp(0.0, 1.0)) {
+    // Every choice is drawn first, always as many draws: samples augmented
+    // from generators in the same state are transformed alike whatever
+    // their points (consecutive samples that share frames), and only the
+    // noise differs.
+    let mut chance = |p: f64| rng.random_bool(p.clamp(0.0, 1.0));
+    let (flip_it, shade, turn, stretch, jitter, thin) = (
+        chance(config.flip_prob),
+        chance(config.brightness_contrast_prob),
+        chance(config.rotate_prob),
+        chance(config.scale_prob),
+        chance(config.jitter_prob),
+        chance(config.dropout_prob),
+    );
+    let mut unit = || rng.random_range(-1.0..=1.0);
+    let brightness = unit() as f32 * config.max_brightness_delta;
+    let contrast = 1.0 + unit() as f32 * config.max_contrast_delta;
+    let angle = unit() * config.max_rotation_deg.to_radians();
+    let factor = 1.0 + unit() * config.max_scale_delta;
+    let keep = 1.0 - rng.random_range(0.0..=config.max_dropout.clamp(0.0, 1.0));
+    if flip_it {
         flip(sample);
     }
-    if rng.random_bool(config.brightness_contrast_prob.clamp(0.0, 1.0)) {
-        let b = rng.random_range(-1.0..=1.0) * config.max_brightness_delta;
-        let c = 1.0 + rng.random_range(-1.0..=1.0) * config.max_contrast_delta;
+    if shade {
         for frame in &mut sample.history {
             if let Observation::Present(image) = &mut frame.image {
-                brightness_contrast(image, b, c);
+                brightness_contrast(image, brightness, contrast);
             }
         }
     }
-    if rng.random_bool(config.rotate_prob.clamp(0.0, 1.0)) {
-        let angle = rng.random_range(-1.0..=1.0) * config.max_rotation_deg.to_radians();
+    if turn {
         rotate_about_z(sample, angle);
     }
-    if rng.random_bool(config.scale_prob.clamp(0.0, 1.0)) {
-        scale(
-            sample,
-            1.0 + rng.random_range(-1.0..=1.0) * config.max_scale_delta,
-        );
+    if stretch {
+        scale(sample, factor);
     }
-    if rng.random_bool(config.jitter_prob.clamp(0.0, 1.0)) {
+    if jitter {
         for scan in sample
             .frames_read_mut()
             .iter_mut()
@@ -137,8 +150,7 @@ pub fn augment(sample: &mut SampleData, config: &AugmentConfig, rng: &mut impl R
             }
         }
     }
-    if rng.random_bool(config.dropout_prob.clamp(0.0, 1.0)) {
-        let keep = 1.0 - rng.random_range(0.0..=config.max_dropout.clamp(0.0, 1.0));
+    if thin {
         for scan in sample
             .frames_read_mut()
             .iter_mut()

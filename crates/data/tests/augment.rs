@@ -211,6 +211,47 @@ fn augmentation_is_deterministic_by_seed() {
     assert_eq!(points(&none), &before[..]);
 }
 
+/// Consecutive samples share frames in a batch only where they are
+/// augmented alike: generators in the same state transform samples alike
+/// whatever their points, the noise apart.
+#[test]
+fn generators_in_the_same_state_augment_samples_of_other_points_alike() {
+    let config = AugmentConfig {
+        dropout_prob: 0.5,
+        max_dropout: 1.0,
+        ..AugmentConfig::default()
+    };
+    let full = sample(0.0);
+    let mut fewer = full.clone();
+    if let Observation::Present(scan) = &mut fewer.history[0].scan {
+        scan.points.truncate(300);
+    }
+    for seed in 0..20 {
+        let augmented = [&full, &fewer].map(|s| {
+            let mut s = s.clone();
+            augment(
+                &mut s,
+                &config,
+                &mut rand_chacha::ChaCha8Rng::seed_from_u64(seed),
+            );
+            s
+        });
+        let [a, b] = &augmented;
+        assert_eq!(
+            a.history[0].projection, b.history[0].projection,
+            "seed {seed}"
+        );
+        assert_eq!(a.history[0].image.present(), b.history[0].image.present());
+        assert_eq!(a.targets.waypoints, b.targets.waypoints, "seed {seed}");
+        let kept_a = points(a).len() as f64 / 400.0;
+        let kept_b = points(b).len() as f64 / 300.0;
+        assert!(
+            (kept_a - kept_b).abs() < 0.15,
+            "seed {seed}: {kept_a} {kept_b}"
+        );
+    }
+}
+
 #[test]
 fn training_corruptions_cover_the_window_and_report_the_health() {
     let mut two_frames = sample(0.0);

@@ -28,8 +28,8 @@ pub struct LevelTensors {
     pub centre_mask: Tensor<2>,
 }
 
-/// The tensors of `F` frames; in a [`NavBatch`], frame `b * T + t` is step
-/// `t` of sample `b`.
+/// The tensors of `F` frames; in a [`NavBatch`], its `rows` say which
+/// frame is step `t` of sample `b`.
 #[derive(Clone, Debug)]
 pub struct FrameTensors {
     /// `[F, 3, 128, 416]` normalised.
@@ -56,7 +56,11 @@ pub struct FrameTensors {
 /// A batch of `B` samples of `T` frames each.
 #[derive(Clone, Debug)]
 pub struct NavBatch {
+    /// The distinct frames of the batch; `rows` says which each sample reads.
     pub frames: FrameTensors,
+    /// `[B * T]`: the row of `frames` that is step `t` of sample `b`, at
+    /// `b * T + t`.
+    pub rows: Vec<usize>,
     pub batch: usize,
     pub steps: usize,
     /// `[B, 2]` ego metres.
@@ -68,6 +72,19 @@ impl NavBatch {
     /// Stacks samples that all have the same number of frames and the same
     /// preprocessing sizes.
     pub fn from_samples(samples: &[NavSample], device: &Device) -> Result<Self, ModelError> {
+        Self::sharing_frames(samples, &vec![false; samples.len()], device)
+    }
+
+    /// [`NavBatch::from_samples`], where a sample whose `follows` is true
+    /// is the one before it one frame later, its first `T - 1` frames that
+    /// sample's last (consecutive samples of a drive, augmented alike): they
+    /// are stacked once, and a network encodes them once. The flag of the
+    /// first sample is ignored.
+    pub fn sharing_frames(
+        samples: &[NavSample],
+        follows: &[bool],
+        device: &Device,
+    ) -> Result<Self, ModelError> {
         let steps = samples
             .first()
             .map(|s| s.frames.len())
@@ -75,12 +92,25 @@ impl NavBatch {
         if steps == 0 || samples.iter().any(|s| s.frames.len() != steps) {
             return Err(ModelError::RaggedSteps);
         }
-        let frames: Vec<&FrameInput> = samples.iter().flat_map(|s| &s.frames).collect();
+        let mut frames: Vec<&FrameInput> = Vec::with_capacity(samples.len() * steps);
+        let mut rows = Vec::with_capacity(samples.len() * steps);
+        for (b, sample) in samples.iter().enumerate() {
+            if b > 0 && follows.get(b).copied().unwrap_or(false) {
+                let previous = rows[rows.len() - steps..].to_vec();
+                rows.extend_from_slice(&previous[1..]);
+                rows.push(frames.len());
+                frames.push(&sample.frames[steps - 1]);
+            } else {
+                rows.extend(frames.len()..frames.len() + steps);
+                frames.extend(&sample.frames);
+            }
+        }
         let goals: Vec<[f32; 2]> = samples.iter().map(|s| s.goal).collect();
         let goal: Vec<f32> = goals.iter().flatten().copied().collect();
         let motions: Vec<Motions> = samples.iter().map(|s| s.motions).collect();
         Ok(Self {
             frames: FrameTensors::from_frames(&frames, device)?,
+            rows,
             batch: samples.len(),
             steps,
             goal: Tensor::from_data(TensorData::new(goal, [samples.len(), 2]), device),
@@ -88,22 +118,30 @@ impl NavBatch {
         })
     }
 
+    /// The rows of steps `steps` of every sample, sample-major.
+    pub fn rows_of(&self, steps: std::ops::Range<usize>) -> Vec<usize> {
+        (0..self.batch)
+            .flat_map(|b| steps.clone().map(move |t| self.rows[b * self.steps + t]))
+            .collect()
+    }
+
     /// The frames of step `t` of every sample.
     pub fn step(&self, t: usize) -> FrameTensors {
         self.window(t..t + 1)
     }
 
-    /// The frames of steps `steps` of every sample, sample-major as in `frames`.
+    /// The frames of steps `steps` of every sample, sample-major.
     pub fn window(&self, steps: std::ops::Range<usize>) -> FrameTensors {
-        let rows: Vec<i64> = (0..self.batch)
-            .flat_map(|b| steps.clone().map(move |t| (b * self.steps + t) as i64))
-            .collect();
-        let count = rows.len();
-        self.frames.select(Tensor::from_data(
-            TensorData::new(rows, [count]),
-            &self.goal.device(),
-        ))
+        self.frames
+            .select(index_tensor(&self.rows_of(steps), &self.goal.device()))
     }
+}
+
+/// Rows as an index tensor.
+pub fn index_tensor(rows: &[usize], device: &Device) -> Tensor<1, Int> {
+    let rows: Vec<i64> = rows.iter().map(|&r| r as i64).collect();
+    let count = rows.len();
+    Tensor::from_data(TensorData::new(rows, [count]), device)
 }
 
 impl FrameTensors {

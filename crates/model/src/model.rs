@@ -3,9 +3,12 @@
 //! The fused features reach the head both directly (the fast path) and
 //! through the temporal module.
 
+use std::collections::hash_map::Entry;
+use std::collections::HashMap;
+
 use burn::prelude::*;
 
-use crate::batch::{FrameTensors, NavBatch};
+use crate::batch::{index_tensor, FrameTensors, NavBatch};
 use crate::config::{motions_read, FusionNetConfig};
 use crate::error::ModelError;
 use crate::fusion::{BranchDims, CrossModalFusion, FusedFrame};
@@ -99,6 +102,54 @@ impl FusionNet {
         encode_with(image.as_ref(), points.as_ref(), &fusion, frames)
     }
 
+    /// The global features and BEV maps of the history steps `steps` of
+    /// every sample (sample-major), without gradients. A history frame that
+    /// is another sample's current frame (consecutive samples sharing
+    /// frames, [`NavBatch::sharing_frames`]) takes that encoding, detached;
+    /// the others are encoded once each.
+    fn encode_history(
+        &self,
+        batch: &NavBatch,
+        current: &FusedFrame,
+        current_rows: &[usize],
+        steps: std::ops::Range<usize>,
+    ) -> (Tensor<2>, Tensor<4>) {
+        let device = batch.goal.device();
+        let rows = batch.rows_of(steps);
+        // Position of each needed frame in [current frames, the others].
+        let mut at: HashMap<usize, usize> = current_rows
+            .iter()
+            .enumerate()
+            .map(|(i, &row)| (row, i))
+            .collect();
+        let mut others = Vec::new();
+        for &row in &rows {
+            if let Entry::Vacant(slot) = at.entry(row) {
+                slot.insert(current_rows.len() + others.len());
+                others.push(row);
+            }
+        }
+        if others.len() == rows.len() {
+            let history =
+                self.encode_without_grad(&batch.frames.select(index_tensor(&rows, &device)));
+            return (history.global, history.bev);
+        }
+        let mut global = vec![current.global.clone().detach()];
+        let mut bev = vec![current.bev.clone().detach()];
+        if !others.is_empty() {
+            let encoded =
+                self.encode_without_grad(&batch.frames.select(index_tensor(&others, &device)));
+            global.push(encoded.global);
+            bev.push(encoded.bev);
+        }
+        let pick: Vec<usize> = rows.iter().map(|row| at[row]).collect();
+        let pick = index_tensor(&pick, &device);
+        (
+            Tensor::cat(global, 0).select(0, pick.clone()),
+            Tensor::cat(bev, 0).select(0, pick),
+        )
+    }
+
     /// The batched form: predictions for the last frame of each sample, from
     /// its window of `T` frames (the last `temporal.steps` of them are used;
     /// without the temporal module, the last frame only).
@@ -107,6 +158,7 @@ impl FusionNet {
     /// `B` samples of `T` frames -> [`NavOutput`] of `B`
     pub fn forward(&self, batch: &NavBatch) -> NavOutput {
         let (b, t) = (batch.batch, batch.steps);
+        let device = batch.goal.device();
         let Some(temporal) = &self.temporal else {
             let fused = self.encode(&batch.step(t - 1));
             let head = self.head.forward(
@@ -128,18 +180,18 @@ impl FusionNet {
         // from the current frame, the temporal module from all of them, and
         // a training step costs less than half of backpropagating through
         // every frame.
-        let current = self.encode(&batch.step(t - 1));
-        let history =
-            (window > 1).then(|| self.encode_without_grad(&batch.window(t - window..t - 1)));
+        let current_rows = batch.rows_of(t - 1..t);
+        let current = self.encode(&batch.frames.select(index_tensor(&current_rows, &device)));
+        let history = (window > 1)
+            .then(|| self.encode_history(batch, &current, &current_rows, t - window..t - 1));
         let [_, d] = current.global.dims();
-        let tokens_of = |frame: &FusedFrame| temporal.tokens(frame.bev.clone());
-        let current_tokens = tokens_of(&current);
+        let current_tokens = temporal.tokens(current.bev.clone());
         let [_, n, _] = current_tokens.dims();
         let mut globals = Vec::with_capacity(2);
         let mut tokens = Vec::with_capacity(2);
-        if let Some(history) = &history {
-            globals.push(history.global.clone().reshape([b, window - 1, d]));
-            tokens.push(tokens_of(history).reshape([b, window - 1, n, d]));
+        if let Some((global, bev)) = history {
+            globals.push(global.reshape([b, window - 1, d]));
+            tokens.push(temporal.tokens(bev).reshape([b, window - 1, n, d]));
         }
         globals.push(current.global.clone().reshape([b, 1, d]));
         tokens.push(current_tokens.reshape([b, 1, n, d]));

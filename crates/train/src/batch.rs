@@ -11,7 +11,7 @@ use burn::prelude::*;
 use fusenav_core::nav::{RelativePose, Waypoints, POSE_DOF, WAYPOINTS};
 use fusenav_data::{SampleData, SampleSet};
 use fusenav_model::prior::motion_prior;
-use fusenav_model::{ModelError, NavSample};
+use fusenav_model::{ModelError, NavBatch, NavSample};
 use fusenav_points::{PreprocessConfig, RegistrationConfig};
 use serde::{Deserialize, Serialize};
 
@@ -22,12 +22,25 @@ use crate::error::{checkpoint, io, TrainError};
 pub struct Prepared {
     pub input: NavSample,
     pub targets: TargetData,
+    /// The sample is the one before it in its batch one frame later,
+    /// augmented alike ([`NavBatch::sharing_frames`]).
+    pub follows_previous: bool,
 }
 
-/// Splits prepared samples into the network inputs and the targets, moving
-/// the image and point buffers rather than copying them.
-pub fn split(prepared: Vec<Prepared>) -> (Vec<NavSample>, Vec<TargetData>) {
-    prepared.into_iter().map(|p| (p.input, p.targets)).unzip()
+/// The network input of prepared samples (their shared frames stacked once)
+/// and their targets, moving the image and point buffers rather than
+/// copying them.
+pub fn split(
+    prepared: Vec<Prepared>,
+    device: &Device,
+) -> Result<(NavBatch, Vec<TargetData>), ModelError> {
+    let follows: Vec<bool> = prepared.iter().map(|p| p.follows_previous).collect();
+    let (inputs, targets): (Vec<NavSample>, Vec<TargetData>) =
+        prepared.into_iter().map(|p| (p.input, p.targets)).unzip();
+    Ok((
+        NavBatch::sharing_frames(&inputs, &follows, device)?,
+        targets,
+    ))
 }
 
 #[derive(Clone, Debug)]
@@ -52,6 +65,7 @@ pub fn prepare(
     Ok(Prepared {
         input: NavSample::from_sample(sample, steps, preprocess)?,
         targets: TargetData::of(sample),
+        follows_previous: false,
     })
 }
 

@@ -122,6 +122,10 @@ pub struct Recipe {
     /// (1: a plain shuffle): a dataset larger than the page cache is then
     /// read from disk about once an epoch rather than a dozen times.
     pub shuffle_block: usize,
+    /// Batches take runs of this many consecutive samples of a drive (1:
+    /// single samples), augmented alike: their windows share all frames
+    /// but one, and each frame is encoded once a step, not `T` times.
+    pub consecutive_samples: usize,
     /// Use at most this many training / validation samples (quick runs).
     pub max_train_samples: Option<usize>,
     pub max_val_samples: Option<usize>,
@@ -143,6 +147,7 @@ impl Default for Recipe {
             time_budget_minutes: None,
             checkpoint_minutes: 5.0,
             shuffle_block: 1,
+            consecutive_samples: 1,
             max_train_samples: None,
             max_val_samples: None,
         }

@@ -3,7 +3,7 @@
 
 use burn::optim::{GradientsAccumulator, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
-use fusenav_model::{NavBatch, Network};
+use fusenav_model::Network;
 
 use crate::batch::{split, Prepared, TargetTensors};
 use crate::config::LossWeights;
@@ -48,8 +48,7 @@ pub fn batch_gradients(
     let size = batch.len();
     let one = |network: &Network, batch: Vec<Prepared>, device: &Device| {
         let share = batch.len() as f64 / size as f64;
-        let (inputs, targets) = split(batch);
-        let nav = NavBatch::from_samples(&inputs, device)?;
+        let (nav, targets) = split(batch, device)?;
         let loss = losses(
             &network.forward(&nav),
             &TargetTensors::new(&targets, device),

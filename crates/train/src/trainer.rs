@@ -19,7 +19,7 @@ use fusenav_data::augment::{augment, corrupt};
 use fusenav_data::loader::Loader;
 use fusenav_data::SampleSet;
 use fusenav_eval::{evaluate, EvalOptions};
-use fusenav_kitti::dataset::Part;
+use fusenav_kitti::dataset::{Part, Sample};
 use fusenav_model::Network;
 use fusenav_points::PreprocessConfig;
 use rand::seq::SliceRandom;
@@ -88,8 +88,9 @@ pub struct TrainReport {
 const BLOCKS_IN_FLIGHT: usize = 32;
 
 /// The sample order of an epoch: a shuffle seeded by the run seed and the
-/// epoch. With `block` > 1 the samples (in sequence and frame order) are
-/// cut into blocks of that many, the blocks shuffled, and each run of
+/// epoch, of runs of `run` consecutive samples (in sequence and frame
+/// order) that stay together. With `block` > 1 the runs are cut into blocks
+/// of about that many samples, the blocks shuffled, and each run of
 /// [`BLOCKS_IN_FLIGHT`] blocks shuffled together: the frames that the
 /// neighbouring samples of a block share (each is in a dozen windows) are
 /// read while still in the page cache, where a plain shuffle reads every
@@ -100,31 +101,54 @@ fn epoch_order(
     seed: u64,
     epoch: usize,
     block: usize,
+    run: usize,
 ) -> Vec<usize> {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(
         seed ^ (epoch as u64 + 1).wrapping_mul(0x2545_F491_4F6C_DD1D),
     );
-    let mut order: Vec<usize> = if block <= 1 {
-        let mut order: Vec<usize> = (0..samples).collect();
+    let run = run.max(1);
+    let runs = samples.div_ceil(run);
+    let mut order: Vec<usize> = if block <= run {
+        let mut order: Vec<usize> = (0..runs).collect();
         order.shuffle(&mut rng);
         order
     } else {
-        let mut blocks: Vec<usize> = (0..samples.div_ceil(block)).collect();
+        let runs_a_block = block / run;
+        let mut blocks: Vec<usize> = (0..runs.div_ceil(runs_a_block)).collect();
         blocks.shuffle(&mut rng);
         blocks
             .chunks(BLOCKS_IN_FLIGHT)
             .flat_map(|group| {
                 let mut indices: Vec<usize> = group
                     .iter()
-                    .flat_map(|&b| b * block..((b + 1) * block).min(samples))
+                    .flat_map(|&b| b * runs_a_block..((b + 1) * runs_a_block).min(runs))
                     .collect();
                 indices.shuffle(&mut rng);
                 indices
             })
             .collect()
     };
+    order = order
+        .into_iter()
+        .flat_map(|r| r * run..((r + 1) * run).min(samples))
+        .collect();
     order.truncate(limit.unwrap_or(samples).min(samples));
     order
+}
+
+/// For each position of `order`, whether its sample is the one before it
+/// one frame later within a run of `run` (the window shifted by a frame).
+fn follows_previous(order: &[usize], samples: &[Sample], run: usize) -> Vec<bool> {
+    (0..order.len())
+        .map(|p| {
+            let index = order[p];
+            p > 0
+                && index % run != 0
+                && order[p - 1] + 1 == index
+                && samples[index - 1].sequence == samples[index].sequence
+                && samples[index - 1].frame + 1 == samples[index].frame
+        })
+        .collect()
 }
 
 /// The saved network of `dir`, refused unless it is the kind and variant
@@ -319,8 +343,11 @@ impl Run<'_> {
             recipe.seed,
             epoch,
             recipe.shuffle_block,
+            recipe.consecutive_samples,
         );
         order.drain(..start.min(order.len()));
+        let run = recipe.consecutive_samples.max(1);
+        let follows = follows_previous(&order, train_set.samples(), run);
         let (set, augment_config, seed) =
             (train_set.clone(), self.config.augment.clone(), recipe.seed);
         let motions = self.motions.clone();
@@ -329,19 +356,25 @@ impl Run<'_> {
             recipe.workers,
             2 * recipe.batch_size,
             move |position, index| {
-                let position = start + position;
                 let mut sample = set.load(index).map_err(|e| e.to_string())?;
                 motions.fill(&set, index, &mut sample);
-                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(
-                    seed ^ ((epoch as u64) << 32 | position as u64)
-                        .wrapping_mul(0x9E37_79B9_7F4A_7C15),
-                );
-                let health = corrupt(&mut sample, &augment_config, &mut rng);
-                augment(&mut sample, &augment_config, &mut rng);
+                // The samples of a run draw their corruption and augmentation
+                // alike (from its first index), their prior dropout apart.
+                let draws = |stream: u64, key: usize| {
+                    rand_chacha::ChaCha8Rng::seed_from_u64(
+                        seed ^ ((epoch as u64) << 40 | stream << 32 | key as u64)
+                            .wrapping_mul(0x9E37_79B9_7F4A_7C15),
+                    )
+                };
+                let first = index - index % run;
+                let health = corrupt(&mut sample, &augment_config, &mut draws(1, first));
+                augment(&mut sample, &augment_config, &mut draws(2, first));
                 let mut prepared =
                     prepare(&sample, steps, &preprocess).map_err(|e| e.to_string())?;
                 prepared.targets.health = health;
-                if rng.random_bool(augment_config.prior_dropout_prob.clamp(0.0, 1.0)) {
+                prepared.follows_previous = follows[position];
+                let dropout = augment_config.prior_dropout_prob.clamp(0.0, 1.0);
+                if draws(3, index).random_bool(dropout) {
                     prepared.input.motions = Default::default();
                 }
                 Ok(prepared)
@@ -517,8 +550,8 @@ mod tests {
     #[test]
     fn a_block_shuffle_is_a_permutation_that_draws_from_few_stretches_at_a_time() {
         let (samples, block) = (10_000, 16);
-        let plain = epoch_order(samples, None, 7, 0, 1);
-        let blocked = epoch_order(samples, None, 7, 0, block);
+        let plain = epoch_order(samples, None, 7, 0, 1, 1);
+        let blocked = epoch_order(samples, None, 7, 0, block, 1);
         for order in [&plain, &blocked] {
             let mut sorted = order.to_vec();
             sorted.sort_unstable();
@@ -526,7 +559,7 @@ mod tests {
         }
         assert_ne!(
             blocked,
-            epoch_order(samples, None, 7, 1, block),
+            epoch_order(samples, None, 7, 1, block, 1),
             "per epoch"
         );
         // Each run of in-flight blocks holds just those blocks' samples,
@@ -549,6 +582,38 @@ mod tests {
         first_batch.sort_unstable();
         first_batch.dedup();
         assert!(first_batch.len() > 8, "{first_batch:?}");
-        assert_eq!(epoch_order(samples, Some(100), 7, 0, block).len(), 100);
+        assert_eq!(epoch_order(samples, Some(100), 7, 0, block, 1).len(), 100);
+    }
+
+    #[test]
+    fn runs_of_consecutive_samples_stay_together_and_follow_only_within_a_drive() {
+        // Two drives of 10 and 7 samples; drive 1 skips a frame after its third.
+        let samples: Vec<Sample> = (0..10)
+            .map(|frame| Sample { sequence: 0, frame })
+            .chain([0, 1, 2, 4, 5, 6, 7].map(|frame| Sample { sequence: 1, frame }))
+            .collect();
+        let run = 4;
+        for block in [1, 12] {
+            let order = epoch_order(samples.len(), None, 7, 0, block, run);
+            let mut sorted = order.clone();
+            sorted.sort_unstable();
+            assert_eq!(sorted, (0..samples.len()).collect::<Vec<_>>());
+            for chunk in order.chunk_by(|a, b| a + 1 == *b && b % run != 0) {
+                assert_eq!(chunk[0] % run, 0, "{order:?}");
+                assert!(chunk.len() == run || chunk[0] == 16, "{order:?}");
+            }
+            let follows = follows_previous(&order, &samples, run);
+            for (p, &index) in order.iter().enumerate() {
+                // Runs start at 0, 4, 8 (drive 0), 12 (frames 2, 4, 5, 6 of
+                // drive 1: not consecutive after 2) and 16.
+                let expected = index % run != 0 && index != 10 && index != 13;
+                assert_eq!(follows[p], expected, "sample {index} at {p}");
+            }
+        }
+        assert_ne!(
+            epoch_order(samples.len(), None, 7, 0, 1, run),
+            epoch_order(samples.len(), None, 7, 1, 1, run),
+            "per epoch"
+        );
     }
 }

@@ -52,6 +52,22 @@ fn tiny_run() -> (
     (guard, dir, config)
 }
 
+/// The validation loss of the network that `config` trains at a rate of 0.
+fn untrained_val_loss(config: &TrainConfig, dir: &std::path::Path) -> f64 {
+    let mut frozen = config.clone();
+    frozen.recipe.learning_rate = 0.0;
+    frozen.recipe.min_learning_rate = 0.0;
+    frozen.recipe.max_epochs = 1;
+    train(
+        &frozen,
+        &options(&dir.join("frozen"), false, None),
+        &mut |_| {},
+    )
+    .unwrap()
+    .history[0]
+        .val_loss
+}
+
 #[test]
 fn resumed_run_matches_an_uninterrupted_one() {
     let (_guard, dir, config) = tiny_run();
@@ -128,18 +144,7 @@ fn resumed_run_matches_an_uninterrupted_one() {
     // that of the network trained at a rate of 0 (the training loss, over
     // shuffled batches, is too noisy to say; so is the validation loss from
     // one epoch of 4 steps to the next).
-    let mut frozen = config.clone();
-    frozen.recipe.learning_rate = 0.0;
-    frozen.recipe.min_learning_rate = 0.0;
-    frozen.recipe.max_epochs = 1;
-    let untrained = train(
-        &frozen,
-        &options(&dir.path().join("frozen"), false, None),
-        &mut |_| {},
-    )
-    .unwrap()
-    .history[0]
-        .val_loss;
+    let untrained = untrained_val_loss(&config, dir.path());
     assert!(
         a[1].val_loss < untrained,
         "the loss falls from {untrained}: {a:?}"
@@ -147,6 +152,44 @@ fn resumed_run_matches_an_uninterrupted_one() {
     // The best checkpoint loads back as a network.
     let network = Network::load(&whole.join("checkpoints/best"), &Device::flex()).unwrap();
     assert_eq!(network.name(), "full");
+}
+
+/// Batches of runs of consecutive samples, which share frames: a run killed
+/// within an epoch resumes to the same curve, and the validation, on
+/// single samples, is that of the network trained.
+#[test]
+fn batches_of_consecutive_samples_resume_to_the_same_curve() {
+    let (_guard, dir, mut config) = tiny_run();
+    config.recipe.consecutive_samples = 2;
+    config.recipe.checkpoint_minutes = 0.0;
+    let whole = dir.path().join("whole");
+    let report = train(&config, &options(&whole, false, None), &mut |_| {}).unwrap();
+    assert_eq!(report.history[0].steps, 4, "8 samples in batches of 2");
+    let killed = dir.path().join("killed");
+    train(&config, &options(&killed, false, Some(6)), &mut |_| {}).unwrap_err();
+    train(&config, &options(&killed, true, None), &mut |_| {}).unwrap();
+    let (a, b) = (
+        read_metrics(&whole).unwrap(),
+        read_metrics(&killed).unwrap(),
+    );
+    assert_eq!(a.len(), 2);
+    assert_eq!(a.len(), b.len());
+    for (x, y) in a.iter().zip(&b) {
+        assert!((x.train_loss - y.train_loss).abs() < 1e-5, "{a:?}\n{b:?}");
+        assert!((x.val_loss - y.val_loss).abs() < 1e-5, "{a:?}\n{b:?}");
+    }
+    let mut single = config.clone();
+    single.recipe.consecutive_samples = 1;
+    let other = train(
+        &single,
+        &options(&dir.path().join("single"), false, None),
+        &mut |_| {},
+    )
+    .unwrap();
+    assert!(
+        (other.history[0].train_loss - a[0].train_loss).abs() > 1e-6,
+        "the runs are batched alike"
+    );
 }
 
 #[test]
@@ -233,9 +276,15 @@ fn data_parallel_training_splits_each_batch_over_the_devices() {
     let (a, b) = (&single.history, &parallel.history);
     assert_eq!(a.len(), b.len());
     assert_eq!(a[0].steps, b[0].steps, "the same optimiser steps");
-    // On the validation frames: the training loss of 8 augmented samples
-    // moves with the draws of the augmentations more than 4 steps lower it.
-    assert!(b[1].val_loss < b[0].val_loss, "the loss falls: {a:?} {b:?}");
+    // On the validation frames (the training loss of 8 augmented samples
+    // moves with the draws of the augmentations more than 4 steps lower it),
+    // against the network trained at a rate of 0: from one epoch of 4 steps
+    // to the next, the loss is as noisy.
+    let untrained = untrained_val_loss(&config, dir.path());
+    assert!(
+        b[1].val_loss < untrained,
+        "the loss falls from {untrained}: {a:?} {b:?}"
+    );
     // Batch norm sees each device's share alone, so the curves are close, not equal.
     for (x, y) in a.iter().zip(b) {
         assert!(

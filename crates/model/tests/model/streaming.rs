@@ -2,9 +2,31 @@
 //! on the window of the last `T` frames at every frame of a long stream.
 
 use burn::prelude::*;
-use fusenav_model::{FrameInput, FrameTensors, NavBatch, NavSample, StreamState};
+use fusenav_model::{FrameInput, FrameTensors, NavBatch, NavOutput, NavSample, StreamState};
 
 use crate::common;
+
+/// The largest difference of each output of two predictions.
+fn output_differences(a: &NavOutput, b: &NavOutput) -> [(&'static str, f32); 4] {
+    [
+        (
+            "waypoints",
+            common::max_abs_diff(a.waypoints.clone(), b.waypoints.clone()),
+        ),
+        (
+            "command",
+            common::max_abs_diff(a.command_logits.clone(), b.command_logits.clone()),
+        ),
+        (
+            "pose",
+            common::max_abs_diff(a.relative_pose.clone(), b.relative_pose.clone()),
+        ),
+        (
+            "bev",
+            common::max_abs_diff(a.bev_logits.clone(), b.bev_logits.clone()),
+        ),
+    ]
+}
 
 /// Two rows that differ (other images, other scans, another goal and
 /// prior), streamed over 54 frames.
@@ -48,24 +70,7 @@ fn streaming_equals_batched_windows_over_a_long_stream() {
             })
             .collect();
         let batched = model.forward(&NavBatch::from_samples(&samples, &device).unwrap());
-        for (name, diff) in [
-            (
-                "waypoints",
-                common::max_abs_diff(batched.waypoints.clone(), streamed.waypoints.clone()),
-            ),
-            (
-                "command",
-                common::max_abs_diff(batched.command_logits, streamed.command_logits),
-            ),
-            (
-                "pose",
-                common::max_abs_diff(batched.relative_pose, streamed.relative_pose),
-            ),
-            (
-                "bev",
-                common::max_abs_diff(batched.bev_logits, streamed.bev_logits),
-            ),
-        ] {
+        for (name, diff) in output_differences(&batched, &streamed) {
             assert!(diff < 1e-4, "frame {t}, {name}: {diff}");
         }
         if t == frames - 1 {
@@ -90,4 +95,50 @@ fn the_difference_fails_on_nan() {
     let b = Tensor::<1>::from_floats([1.0, 0.0, 5.0], &device);
     assert!(common::max_abs_diff(a.clone(), b.clone()).is_nan());
     assert!(common::max_abs_diff(b, a).is_nan());
+}
+
+/// Consecutive samples of a drive stacked sharing their frames (each
+/// encoded once) predict what the same samples stacked apart predict,
+/// with a sample that follows none between them.
+#[test]
+fn a_batch_sharing_frames_predicts_what_the_samples_apart_predict() {
+    let device = Device::flex();
+    let config = common::small_config();
+    let steps = config.temporal.steps;
+    let drive: Vec<FrameInput> = (0..steps + 2)
+        .map(|t| common::frame(&config, 1000 * t, true, true))
+        .collect();
+    let other = NavSample {
+        frames: (0..steps)
+            .map(|t| common::frame(&config, 1000 + t, true, true))
+            .collect(),
+        ..common::sample(&config, steps)
+    };
+    let at = |first: usize| NavSample {
+        frames: drive[first..first + steps].to_vec(),
+        ..other.clone()
+    };
+    let samples = vec![at(0), at(1), at(2), other.clone(), at(1)];
+    let follows = [false, true, true, false, false];
+    let model = config.init(&device).unwrap().valid();
+    let shared = NavBatch::sharing_frames(&samples, &follows, &device).unwrap();
+    assert_eq!(shared.frames.len(), 3 * steps + 2);
+    let shared = model.forward(&shared);
+    let apart = model.forward(&NavBatch::from_samples(&samples, &device).unwrap());
+    for (name, diff) in output_differences(&shared, &apart) {
+        // The same arithmetic on the same frames: equal to the bit here.
+        assert!(diff <= 1e-6, "{name}: {diff}");
+    }
+    // The samples differ (by far more than the above; an untrained
+    // network's outputs hardly depend on its frames), so the comparison is
+    // not of one sample with itself.
+    let w = apart.waypoints;
+    let apart_rows = common::max_abs_diff(
+        w.clone().slice([0..1, 0..10, 0..2]),
+        w.slice([2..3, 0..10, 0..2]),
+    );
+    assert!(
+        apart_rows > 1e-5,
+        "samples 0 and 2 predict alike: {apart_rows}"
+    );
 }
