@@ -51,10 +51,13 @@ train() {
     read -r name config seed <<<"$entry"
     local run=runs/$name
     if [ ! -d "$run/checkpoints/last" ] && [ -d "models/$name/resume" ]; then
-      mkdir -p "$run/checkpoints/best"
+      mkdir -p "$run/checkpoints"
       cp -r "models/$name/resume" "$run/checkpoints/last"
-      for f in "${model_files[@]}"; do cp "models/$name/$f" "$run/checkpoints/best/"; done
-      cp "models/$name/metrics.jsonl" "$run/"
+      if [ -f "models/$name/metrics.jsonl" ]; then
+        mkdir -p "$run/checkpoints/best"
+        for f in "${model_files[@]}"; do cp "models/$name/$f" "$run/checkpoints/best/"; done
+        cp "models/$name/metrics.jsonl" "$run/"
+      fi
     fi
     if finished "$run"; then
       continue
@@ -79,10 +82,13 @@ keep() {
   for entry in "${queue[@]}"; do
     read -r name _ _ <<<"$entry"
     local run=runs/$name model=models/$name
-    [ -d "$run/checkpoints/best" ] || continue
+    [ -d "$run/checkpoints/last" ] || continue
     mkdir -p "$model"
-    for f in "${model_files[@]}"; do cp "$run/checkpoints/best/$f" "$model/"; done
-    cp "$run/metrics.jsonl" "$run/curves.png" "$model/"
+    # Within its first epoch a run has no best epoch yet, only its checkpoint.
+    if [ -d "$run/checkpoints/best" ]; then
+      for f in "${model_files[@]}"; do cp "$run/checkpoints/best/$f" "$model/"; done
+      cp "$run/metrics.jsonl" "$run/curves.png" "$model/"
+    fi
     rm -rf "$model/resume"
     if ! finished "$run"; then
       # A training beside may swap a new checkpoint in meanwhile: copy again

@@ -36,14 +36,6 @@ pub struct FusionConfig {
     /// read as 1 (weights proportional to the scores).
     #[config(default = "None")]
     pub score_sharpness: Option<f64>,
-    /// Whether the fusion weights read the reliability scores detached, so
-    /// that the scores learn from each sensor's known health alone (the
-    /// auxiliary loss) and not from the navigation loss too: trained by
-    /// both, a LiDAR in fog 3, whose points still served the plan, kept a
-    /// score of 0.92 against a health of 0.64. None in checkpoints written
-    /// before it, read as false.
-    #[config(default = "None")]
-    pub detached_scores: Option<bool>,
 }
 
 /// The sharpness of networks created since the option came in: with
@@ -81,8 +73,6 @@ pub struct CrossModalFusion {
     concat: Option<Linear>,
     #[module(skip)]
     score_sharpness: f64,
-    #[module(skip)]
-    detached_scores: bool,
 }
 
 /// One frame's fused representation.
@@ -125,7 +115,6 @@ impl FusionConfig {
             lidar_attention: adaptive.then(|| linear(self.dim, 1)),
             concat: (both && !self.adaptive).then(|| linear(2 * self.dim, self.dim)),
             score_sharpness: self.score_sharpness.unwrap_or(1.0),
-            detached_scores: self.detached_scores.unwrap_or(false),
         }
     }
 }
@@ -174,12 +163,7 @@ impl CrossModalFusion {
             None => presence.clone(),
         };
         // Attention over modalities: the scores' logs are the prior logits.
-        let scores = if self.detached_scores {
-            reliability.clone().detach()
-        } else {
-            reliability.clone()
-        };
-        let frame_logits = modality_logits(scores, self.score_sharpness);
+        let frame_logits = modality_logits(reliability.clone(), self.score_sharpness);
         let fusion_weights = if self.reliability.is_some() {
             softmax(frame_logits.clone(), 1)
         } else {

@@ -98,7 +98,6 @@ impl Network {
                 config.fusion.reliability.scaled_lidar_quality = Some(true);
                 config.fusion.reliability.lidar_roughness = Some(true);
                 config.fusion.score_sharpness = Some(SCORE_SHARPNESS);
-                config.fusion.detached_scores = Some(true);
                 Network::Fusion {
                     model: config.init(device)?,
                     config,

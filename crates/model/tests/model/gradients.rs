@@ -69,34 +69,6 @@ fn assert_all_trained<M: Module>(model: &M, grads: &Gradients) {
     assert!(missing.is_empty(), "no gradient: {missing:?}");
 }
 
-/// With detached scores, the navigation outputs teach the reliability
-/// scorers nothing (their health loss alone does); without, they do.
-#[test]
-fn detached_scores_learn_from_the_health_alone() {
-    let device = Device::flex().autodiff();
-    for detached in [false, true] {
-        let mut config = common::small_config();
-        config.fusion.detached_scores = Some(detached);
-        let batch = common::batch(&config, 2, 2, &device);
-        let model = config.init(&device).unwrap();
-        let output = model.forward(&batch);
-        let navigation = output.waypoints.clone().powi_scalar(2).mean()
-            + output.command_logits.clone().powi_scalar(2).mean()
-            + output.relative_pose.clone().powi_scalar(2).mean()
-            + output.bev_logits.clone().powi_scalar(2).mean();
-        let missing = untrained(&model, &navigation.backward());
-        let scorer = |path: &String| path.starts_with("fusion.reliability.");
-        if detached {
-            assert!(missing.iter().any(scorer), "{missing:?}");
-            assert!(missing.iter().all(scorer), "{missing:?}");
-        } else {
-            assert!(!missing.iter().any(scorer), "{missing:?}");
-        }
-        let health = model.forward(&batch).reliability.powi_scalar(2).mean();
-        assert!(!untrained(&model, &health.backward()).iter().any(scorer));
-    }
-}
-
 #[test]
 fn every_parameter_of_the_full_model_gets_a_gradient() {
     let device = Device::flex().autodiff();
