@@ -96,8 +96,7 @@ impl NavBatch {
         let mut rows = Vec::with_capacity(samples.len() * steps);
         for (b, sample) in samples.iter().enumerate() {
             if b > 0 && follows.get(b).copied().unwrap_or(false) {
-                let previous = rows[rows.len() - steps..].to_vec();
-                rows.extend_from_slice(&previous[1..]);
+                rows.extend_from_within(rows.len() - steps + 1..);
                 rows.push(frames.len());
                 frames.push(&sample.frames[steps - 1]);
             } else {

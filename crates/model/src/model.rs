@@ -158,7 +158,6 @@ impl FusionNet {
     /// `B` samples of `T` frames -> [`NavOutput`] of `B`
     pub fn forward(&self, batch: &NavBatch) -> NavOutput {
         let (b, t) = (batch.batch, batch.steps);
-        let device = batch.goal.device();
         let Some(temporal) = &self.temporal else {
             let fused = self.encode(&batch.step(t - 1));
             let head = self.head.forward(
@@ -181,7 +180,7 @@ impl FusionNet {
         // a training step costs less than half of backpropagating through
         // every frame.
         let current_rows = batch.rows_of(t - 1..t);
-        let current = self.encode(&batch.frames.select(index_tensor(&current_rows, &device)));
+        let current = self.encode(&batch.step(t - 1));
         let history = (window > 1)
             .then(|| self.encode_history(batch, &current, &current_rows, t - window..t - 1));
         let [_, d] = current.global.dims();
