@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::corrupt::{gaussian, Corruption, Target, SEVERITIES};
 use crate::sample::SampleData;
+use crate::targets::Targets;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -95,84 +96,135 @@ impl AugmentConfig {
     }
 }
 
-/// Applies each augmentation with its probability. The geometric ones move
-/// every scan; the noise (jitter, dropout) only those the input reads: a
-/// motion history already registered from the clean scans (the trainer's
-/// cache) does not read the scans before the window, and noise on them is
-/// a loader's work wasted. Run after [`corrupt`], which drops that motion
-/// where it corrupts the LiDAR.
-pub fn augment(sample: &mut SampleData, config: &AugmentConfig, rng: &mut impl Rng) {
-    // Every choice is drawn first, always as many draws: samples augmented
-    // from generators in the same state are transformed alike whatever
-    // their points (consecutive samples that share frames), and only the
-    // noise differs.
-    let mut chance = |p: f64| rng.random_bool(p.clamp(0.0, 1.0));
-    let (flip_it, shade, turn, stretch, jitter, thin) = (
-        chance(config.flip_prob),
-        chance(config.brightness_contrast_prob),
-        chance(config.rotate_prob),
-        chance(config.scale_prob),
-        chance(config.jitter_prob),
-        chance(config.dropout_prob),
-    );
-    let mut unit = || rng.random_range(-1.0..=1.0);
-    let brightness = unit() as f32 * config.max_brightness_delta;
-    let contrast = 1.0 + unit() as f32 * config.max_contrast_delta;
-    let angle = unit() * config.max_rotation_deg.to_radians();
-    let factor = 1.0 + unit() * config.max_scale_delta;
-    let keep = 1.0 - rng.random_range(0.0..=config.max_dropout.clamp(0.0, 1.0));
-    if flip_it {
-        flip(sample);
+/// The augmentations drawn for a sample, or alike for the consecutive
+/// samples of a run: their frames transformed once, each one's targets and
+/// BEV grid as the frames.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Augmentation {
+    flip: bool,
+    /// (brightness, contrast)
+    shade: Option<(f32, f32)>,
+    rotation: Option<f64>,
+    scale: Option<f64>,
+    jitter_sigma_m: Option<f32>,
+    /// The share of the points kept.
+    keep: Option<f64>,
+}
+
+impl Augmentation {
+    /// Draws each augmentation with its probability, always with as many
+    /// draws: generators in the same state draw the same augmentation, and
+    /// what a sample's noise draws after it does not depend on the choices.
+    pub fn draw(config: &AugmentConfig, rng: &mut impl Rng) -> Self {
+        let mut chance = |p: f64| rng.random_bool(p.clamp(0.0, 1.0));
+        let (flip, shade, turn, stretch, jitter, thin) = (
+            chance(config.flip_prob),
+            chance(config.brightness_contrast_prob),
+            chance(config.rotate_prob),
+            chance(config.scale_prob),
+            chance(config.jitter_prob),
+            chance(config.dropout_prob),
+        );
+        let mut unit = || rng.random_range(-1.0..=1.0);
+        let brightness = unit() as f32 * config.max_brightness_delta;
+        let contrast = 1.0 + unit() as f32 * config.max_contrast_delta;
+        let angle = unit() * config.max_rotation_deg.to_radians();
+        let factor = 1.0 + unit() * config.max_scale_delta;
+        let keep = 1.0 - rng.random_range(0.0..=config.max_dropout.clamp(0.0, 1.0));
+        Self {
+            flip,
+            shade: shade.then_some((brightness, contrast)),
+            rotation: turn.then_some(angle),
+            scale: stretch.then_some(factor),
+            jitter_sigma_m: jitter.then_some(config.jitter_sigma_m),
+            keep: thin.then_some(keep),
+        }
     }
-    if shade {
-        for frame in &mut sample.history {
-            if let Observation::Present(image) = &mut frame.image {
-                brightness_contrast(image, brightness, contrast);
+
+    /// Applies the augmentation to a sample's frames, targets and BEV grid.
+    /// The geometric ones move every scan; the noise (jitter, dropout),
+    /// drawn from `rng`, only those the input reads: a motion history
+    /// already registered from the clean scans (the trainer's cache) does
+    /// not read the scans before the window, and noise on them is a
+    /// loader's work wasted. Run after [`corrupt`], which drops that motion
+    /// where it corrupts the LiDAR.
+    pub fn apply(&self, sample: &mut SampleData, rng: &mut impl Rng) {
+        if self.flip {
+            flip(sample);
+        }
+        if let Some((brightness, contrast)) = self.shade {
+            for frame in &mut sample.history {
+                if let Observation::Present(image) = &mut frame.image {
+                    brightness_contrast(image, brightness, contrast);
+                }
+            }
+        }
+        if let Some(angle) = self.rotation {
+            rotate_about_z(sample, angle);
+        }
+        if let Some(factor) = self.scale {
+            scale(sample, factor);
+        }
+        if let Some(sigma) = self.jitter_sigma_m {
+            for scan in sample
+                .frames_read_mut()
+                .iter_mut()
+                .filter_map(|f| scan_mut(&mut f.scan))
+            {
+                for p in &mut scan.points {
+                    p.x += sigma * gaussian(rng);
+                    p.y += sigma * gaussian(rng);
+                    p.z += sigma * gaussian(rng);
+                }
+            }
+        }
+        if let Some(keep) = self.keep {
+            for scan in sample
+                .frames_read_mut()
+                .iter_mut()
+                .filter_map(|f| scan_mut(&mut f.scan))
+            {
+                scan.points.retain(|_| rng.random_bool(keep));
             }
         }
     }
-    if turn {
-        rotate_about_z(sample, angle);
-    }
-    if stretch {
-        scale(sample, factor);
-    }
-    if jitter {
-        for scan in sample
-            .frames_read_mut()
-            .iter_mut()
-            .filter_map(|f| scan_mut(&mut f.scan))
-        {
-            for p in &mut scan.points {
-                p.x += config.jitter_sigma_m * gaussian(rng);
-                p.y += config.jitter_sigma_m * gaussian(rng);
-                p.z += config.jitter_sigma_m * gaussian(rng);
-            }
+
+    /// Moves another sample's targets and BEV grid as [`Augmentation::apply`]
+    /// moves the frames (a member of a run whose span it augmented).
+    pub fn apply_to_labels(&self, targets: &mut Targets, bev: &mut BevGrid) {
+        if self.flip {
+            mirror_labels(targets, bev);
         }
-    }
-    if thin {
-        for scan in sample
-            .frames_read_mut()
-            .iter_mut()
-            .filter_map(|f| scan_mut(&mut f.scan))
-        {
-            scan.points.retain(|_| rng.random_bool(keep));
+        if let Some(angle) = self.rotation {
+            transform_labels(targets, bev, &rotation_about_z(angle));
+        }
+        if let Some(factor) = self.scale {
+            transform_labels(targets, bev, &(Matrix3::identity() * factor));
         }
     }
 }
 
-/// Corrupts the whole window with the probability of the config, a
+/// Applies each augmentation with its probability ([`Augmentation`]).
+pub fn augment(sample: &mut SampleData, config: &AugmentConfig, rng: &mut impl Rng) {
+    Augmentation::draw(config, rng).apply(sample, rng);
+}
+
+/// Corrupts the whole history with the probability of the config, a
 /// corruption and severity drawn among those trained on; returns the
-/// health of (camera, LiDAR) at frame t, the reliability scores' target.
-/// Runs on the scans as recorded, before [`augment`].
-pub fn corrupt(sample: &mut SampleData, config: &AugmentConfig, rng: &mut impl Rng) -> [f32; 2] {
+/// health of (camera, LiDAR) at each frame of the history, the reliability
+/// scores' target. Runs on the scans as recorded, before [`augment`].
+pub fn corrupt(
+    sample: &mut SampleData,
+    config: &AugmentConfig,
+    rng: &mut impl Rng,
+) -> Vec<[f32; 2]> {
     let trained: Vec<Corruption> = Corruption::ALL
         .iter()
         .copied()
         .filter(|c| c.acts_on_frames() && !config.held_out_corruptions.contains(c))
         .collect();
     if trained.is_empty() || !rng.random_bool(config.corruption_prob.clamp(0.0, 1.0)) {
-        return [1.0, 1.0];
+        return vec![[1.0, 1.0]; sample.history.len()];
     }
     let corruption = trained[rng.random_range(0..trained.len())];
     let severity = rng.random_range(SEVERITIES);
@@ -223,19 +275,23 @@ pub fn flip(sample: &mut SampleData) {
             projection.pixel_from_velo = mirror_pixels * projection.pixel_from_velo * mirror_points;
         }
     }
-    let t = &mut sample.targets;
+    mirror_labels(&mut sample.targets, &mut sample.bev);
+    sample.past_motion.iter_mut().for_each(mirror_motion);
+    registered_motions(sample).for_each(mirror_motion);
+}
+
+/// Targets and a BEV grid seen in the mirror of [`flip`].
+fn mirror_labels(t: &mut Targets, bev: &mut BevGrid) {
     for w in &mut t.waypoints {
         w[1] = -w[1];
     }
     t.goal[1] = -t.goal[1];
     mirror_motion(&mut t.relative_pose);
     t.command = t.command.mirrored();
-    sample.past_motion.iter_mut().for_each(mirror_motion);
-    registered_motions(sample).for_each(mirror_motion);
-    let old = sample.bev.clone();
+    let old = bev.clone();
     for row in 0..BEV_ROWS {
         for col in 0..BEV_COLS {
-            sample.bev.set(row, col, old.get(row, BEV_COLS - 1 - col));
+            bev.set(row, col, old.get(row, BEV_COLS - 1 - col));
         }
     }
 }
@@ -275,21 +331,29 @@ fn transform_points(sample: &mut SampleData, m: Matrix3<f64>) {
             *projection = Projection::new(projection.pixel_from_velo * h, projection.size);
         }
     }
+    for motion in &mut sample.past_motion {
+        transform_motion(&mf, motion);
+    }
+    registered_motions(sample).for_each(|motion| transform_motion(&mf, motion));
+    transform_labels(&mut sample.targets, &mut sample.bev, &m);
+}
+
+/// Targets and a BEV grid moved with points mapped by `m`.
+fn transform_labels(t: &mut Targets, bev: &mut BevGrid, m: &Matrix3<f64>) {
+    let Some(inverse) = m.try_inverse() else {
+        return;
+    };
+    let mf = m.cast::<f32>();
     let map2 = |v: [f32; 2]| {
         let q = mf * Vector3::new(v[0], v[1], 0.0);
         [q.x, q.y]
     };
-    let t = &mut sample.targets;
     for w in &mut t.waypoints {
         *w = map2(*w);
     }
     t.goal = map2(t.goal);
     transform_motion(&mf, &mut t.relative_pose);
-    for motion in &mut sample.past_motion {
-        transform_motion(&mf, motion);
-    }
-    registered_motions(sample).for_each(|motion| transform_motion(&mf, motion));
-    sample.bev = resample_bev(&sample.bev, &inverse);
+    *bev = resample_bev(bev, &inverse);
 }
 
 fn registered_motions(sample: &mut SampleData) -> impl Iterator<Item = &mut RelativePose> {
@@ -340,10 +404,11 @@ fn resample_bev(grid: &BevGrid, inverse: &Matrix3<f64>) -> BevGrid {
 }
 
 pub fn rotate_about_z(sample: &mut SampleData, angle: f64) {
-    transform_points(
-        sample,
-        *nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), angle).matrix(),
-    );
+    transform_points(sample, rotation_about_z(angle));
+}
+
+fn rotation_about_z(angle: f64) -> Matrix3<f64> {
+    *nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), angle).matrix()
 }
 
 pub fn scale(sample: &mut SampleData, factor: f64) {

@@ -121,18 +121,17 @@ impl Corruption {
     }
 
     /// Corrupts every frame of a window alike (a weather lasts) and returns
-    /// the health of the last frame's sensors, frame t's ([`Self::apply`]).
+    /// the health of each frame's sensors ([`Self::apply`]).
     pub fn apply_to_window(
         self,
         frames: &mut [FrameData],
         severity: u8,
         rng: &mut impl Rng,
-    ) -> [f32; 2] {
-        let mut health = [1.0, 1.0];
-        for frame in frames {
-            health = self.apply(frame, severity, rng);
-        }
-        health
+    ) -> Vec<[f32; 2]> {
+        frames
+            .iter_mut()
+            .map(|frame| self.apply(frame, severity, rng))
+            .collect()
     }
 
     /// The health of a camera under this corruption at `severity`: 1

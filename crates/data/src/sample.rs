@@ -72,6 +72,32 @@ impl SampleData {
     }
 }
 
+/// Consecutive samples of one drive read together ([`SampleSet::load_run`]).
+#[derive(Clone, Debug)]
+pub struct SampleRun {
+    /// The last sample, its window reaching back to the first one's: every
+    /// frame that a sample of the run reads, once.
+    pub span: SampleData,
+    /// What tells the samples apart, oldest first; the last one's frame is
+    /// the span's frame t.
+    pub members: Vec<RunMember>,
+}
+
+/// A sample of a [`SampleRun`]: its frame t and what it is trained towards.
+#[derive(Clone, Debug)]
+pub struct RunMember {
+    pub frame: usize,
+    pub targets: Targets,
+    pub bev: BevGrid,
+}
+
+impl SampleRun {
+    /// The position in the span's history of member `j`'s frame t.
+    pub fn current_of(&self, j: usize) -> usize {
+        self.span.history.len() - self.members.len() + j
+    }
+}
+
 struct SequenceData {
     sequence: Sequence,
     ego_poses: Vec<Pose>,
@@ -241,6 +267,52 @@ impl SampleSet {
         camera_delay: usize,
         lidar_delay: usize,
     ) -> Result<SampleData, KittiError> {
+        self.load_reaching_back(i, self.samples[i].frame, camera_delay, lidar_delay)
+    }
+
+    /// Reads consecutive samples of one drive together: the frames their
+    /// windows share once, as one sample whose window reaches back from the
+    /// last one's frame t to the first one's window (a training batch of runs
+    /// of consecutive samples reads each frame once, not once per window).
+    /// Panics where `indices` is empty or out of the set, as [`SampleSet::load`]
+    /// does for an index out of it.
+    pub fn load_run(&self, indices: std::ops::Range<usize>) -> Result<SampleRun, KittiError> {
+        assert!(!indices.is_empty(), "a run of no samples");
+        let (first, last) = (self.samples[indices.start], indices.end - 1);
+        let seq = &self.sequences[first.sequence].sequence;
+        for (k, j) in indices.clone().enumerate() {
+            let sample = self.samples[j];
+            if sample.sequence != first.sequence || sample.frame != first.frame + k {
+                return Err(KittiError::layout(
+                    &seq.root,
+                    format!(
+                        "samples {indices:?} are not consecutive frames (sample {j} is frame {})",
+                        sample.frame
+                    ),
+                ));
+            }
+        }
+        let span = self.load_reaching_back(last, first.frame, 0, 0)?;
+        let members = indices
+            .map(|j| {
+                let frame = self.samples[j].frame;
+                let (targets, bev) = if j == last {
+                    (span.targets, span.bev.clone())
+                } else {
+                    self.labels(j)?
+                };
+                Ok(RunMember {
+                    frame,
+                    targets,
+                    bev,
+                })
+            })
+            .collect::<Result<_, KittiError>>()?;
+        Ok(SampleRun { span, members })
+    }
+
+    /// The targets and the BEV ground truth of sample `i`.
+    fn labels(&self, i: usize) -> Result<(Targets, BevGrid), KittiError> {
         let sample = self.samples[i];
         let data = &self.sequences[sample.sequence];
         let seq = &data.sequence;
@@ -256,8 +328,32 @@ impl SampleSet {
             None => targets_at(&data.ego_poses, t),
         }
         .ok_or_else(|| KittiError::layout(&seq.root, format!("frame {t} has no targets")))?;
-        let window = self.window.history_of(t);
-        let frames = (t + 1).saturating_sub(MOTIONS + 1).min(*window.start())..=t;
+        let bev = if data.has_bev {
+            sidecar::read_bev(&sidecar::bev_path(&seq.root, t))?
+        } else {
+            self.bev_from_scans(data, t)?
+        };
+        Ok((targets, bev))
+    }
+
+    /// Sample `i` with its window and motion history reaching back to those
+    /// of frame `earliest` of its drive (its own frame t for a plain sample).
+    fn load_reaching_back(
+        &self,
+        i: usize,
+        earliest: usize,
+        camera_delay: usize,
+        lidar_delay: usize,
+    ) -> Result<SampleData, KittiError> {
+        let sample = self.samples[i];
+        let data = &self.sequences[sample.sequence];
+        let seq = &data.sequence;
+        let t = sample.frame;
+        let (targets, bev) = self.labels(i)?;
+        let window = *self.window.history_of(earliest).start()..=t;
+        let frames = (earliest + 1)
+            .saturating_sub(MOTIONS + 1)
+            .min(*window.start())..=t;
         let history = frames
             .clone()
             .map(|k| {
@@ -283,11 +379,6 @@ impl SampleSet {
                 })
             })
             .collect::<Result<Vec<_>, KittiError>>()?;
-        let bev = if data.has_bev {
-            sidecar::read_bev(&sidecar::bev_path(&seq.root, t))?
-        } else {
-            self.bev_from_scans(data, t)?
-        };
         let past_motion = frames
             .map(|k| match k {
                 0 => [0.0; 6],

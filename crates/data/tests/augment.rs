@@ -264,11 +264,13 @@ fn training_corruptions_cover_the_window_and_report_the_health() {
     let mut drawn = std::collections::HashSet::new();
     for seed in 0..400 {
         let mut s = clean.clone();
-        let health = corrupt(
+        let healths = corrupt(
             &mut s,
             &always,
             &mut rand_chacha::ChaCha8Rng::seed_from_u64(seed),
         );
+        assert_eq!(healths.len(), 2);
+        let health = healths[1];
         let changed = |k: usize| {
             (
                 s.history[k].image != clean.history[k].image,
@@ -320,7 +322,7 @@ fn training_corruptions_cover_the_window_and_report_the_health() {
         &only_held_out,
         &mut rand_chacha::ChaCha8Rng::seed_from_u64(3),
     );
-    assert_eq!(health, [1.0, 1.0]);
+    assert_eq!(health, [[1.0, 1.0]; 2]);
     assert_eq!(s.history[1].image, clean.history[1].image);
     assert_eq!(s.history[1].scan, clean.history[1].scan);
     assert!(Corruption::ALL
@@ -377,7 +379,7 @@ fn registered_motions_move_with_the_points_and_a_lidar_corruption_drops_them() {
             &always,
             &mut rand_chacha::ChaCha8Rng::seed_from_u64(seed),
         );
-        let lidar_hit = health[1] < 1.0;
+        let lidar_hit = health.iter().any(|h| h[1] < 1.0);
         assert_eq!(s.registered_motion.is_none(), lidar_hit, "seed {seed}");
         if lidar_hit {
             dropped += 1;

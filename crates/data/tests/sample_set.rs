@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use fusenav_data::augment::{augment, AugmentConfig};
+use fusenav_data::augment::{augment, AugmentConfig, Augmentation};
 use fusenav_data::loader::Loader;
 use fusenav_data::SampleSet;
 use fusenav_kitti::dataset::{DatasetIndex, Part, WindowConfig};
@@ -93,6 +93,91 @@ fn the_loader_gives_the_same_augmented_samples_whatever_the_threads() {
         [7, 3, 9, 5, 8, 4, 6]
     );
     assert_eq!(one, run(3));
+}
+
+/// A run of consecutive samples reads the frames of all their windows once,
+/// and each sample keeps its own targets and BEV ground truth.
+#[test]
+fn a_run_reads_each_frame_once_and_keeps_each_samples_labels() {
+    let dir = tempfile::tempdir().unwrap();
+    let seq = build(dir.path());
+    let set = open(&seq);
+    // Samples 2..5 are frames 5, 6 and 7: their windows are frames 2..=7,
+    // the first one's motion history reaches back to frame 0.
+    let run = set.load_run(2..5).unwrap();
+    let span = &run.span;
+    assert_eq!(span.frame, 7);
+    assert_eq!(
+        span.history.iter().map(|f| f.index).collect::<Vec<_>>(),
+        (0..=7).collect::<Vec<_>>()
+    );
+    assert_eq!(span.window_frames, 6);
+    for (j, member) in run.members.iter().enumerate() {
+        let alone = set.load(2 + j).unwrap();
+        assert_eq!(member.frame, alone.frame);
+        assert_eq!(member.targets, alone.targets, "targets of sample {}", 2 + j);
+        assert_eq!(member.bev, alone.bev, "BEV of sample {}", 2 + j);
+        assert_eq!(span.history[run.current_of(j)].index, alone.frame);
+        // Every frame a sample reads is the span's, read alike.
+        for frame in &alone.history {
+            let same = &span.history[frame.index];
+            assert_eq!(same.scan, frame.scan, "scan of frame {}", frame.index);
+            if frame.image.present().is_some() {
+                assert_eq!(same.image, frame.image, "image of frame {}", frame.index);
+                assert_eq!(same.projection, frame.projection);
+            }
+        }
+    }
+    let last = set.load(4).unwrap();
+    assert_eq!(span.targets, last.targets);
+
+    // Samples two frames apart are no run: the error names the sequence.
+    let window = WindowConfig {
+        stride: 2,
+        ..WindowConfig::default()
+    };
+    let index = DatasetIndex::from_sequences(
+        Part::Train,
+        vec![open_odometry_sequence(&seq).unwrap()],
+        &window,
+    );
+    let strided = SampleSet::from_index(index, window).unwrap();
+    let error = strided.load_run(0..2).unwrap_err().to_string();
+    assert!(
+        error.contains(&seq.display().to_string()) && error.contains("not consecutive"),
+        "{error}"
+    );
+}
+
+/// The augmentation drawn for a run moves each sample's targets as
+/// augmenting that sample alone, from a generator in the same state, does.
+#[test]
+fn a_runs_augmentation_moves_each_samples_labels_as_its_own_would() {
+    let dir = tempfile::tempdir().unwrap();
+    let set = open(&build(dir.path()));
+    let geometric = AugmentConfig {
+        flip_prob: 1.0,
+        rotate_prob: 1.0,
+        scale_prob: 1.0,
+        ..AugmentConfig::none()
+    };
+    let rng = || rand_chacha::ChaCha8Rng::seed_from_u64(17);
+    let mut run = set.load_run(1..4).unwrap();
+    let mut generator = rng();
+    let augmentation = Augmentation::draw(&geometric, &mut generator);
+    augmentation.apply(&mut run.span, &mut generator);
+    for member in &mut run.members {
+        augmentation.apply_to_labels(&mut member.targets, &mut member.bev);
+    }
+    for (j, member) in run.members.iter().enumerate() {
+        let mut alone = set.load(1 + j).unwrap();
+        let clean = alone.clone();
+        augment(&mut alone, &geometric, &mut rng());
+        assert_ne!(alone.targets, clean.targets);
+        assert_eq!(member.targets, alone.targets, "sample {}", 1 + j);
+        assert_eq!(member.bev, alone.bev, "sample {}", 1 + j);
+    }
+    assert_eq!(run.span.targets, run.members[2].targets);
 }
 
 /// The temporal-misalignment corruptions read late frames: with the camera

@@ -204,7 +204,7 @@ fn corrupted_sample(
         options.seed ^ (index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
     );
     let health = corruption.apply_to_window(&mut sample.history, severity, &mut rng);
-    Ok((sample, health))
+    Ok((sample, health.last().copied().unwrap_or([1.0, 1.0])))
 }
 
 /// Evaluates `predictor` on `set`; `progress(done, total)` after each batch.

@@ -3,6 +3,7 @@
 //! inference sample of `T` frames with its goal and motion prior
 //! ([`NavSample`]); `batch` turns samples into tensors.
 
+use fusenav_core::nav::RelativePose;
 use fusenav_core::{ImageSize, Projection};
 use fusenav_data::{FrameData, SampleData};
 use fusenav_kitti::Scan;
@@ -12,7 +13,7 @@ use fusenav_points::{
 use image::RgbImage;
 
 use crate::error::ModelError;
-use crate::prior::{window_motions, Motions};
+use crate::prior::{motion_prior, Motions};
 
 pub const IMAGE_WIDTH: usize = 416;
 pub const IMAGE_HEIGHT: usize = 128;
@@ -21,7 +22,7 @@ const IMAGE_MEAN: [f32; 3] = [0.485, 0.456, 0.406];
 const IMAGE_STD: [f32; 3] = [0.229, 0.224, 0.225];
 
 /// One frame, decoded and preprocessed, not yet a tensor.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct FrameInput {
     /// `[3, 128, 416]` normalised; zeros when the image is missing.
     pub image: Vec<f32>,
@@ -133,7 +134,7 @@ fn normalise(image: &RgbImage) -> Vec<f32> {
 
 /// `T` consecutive frames (oldest first), the goal in the ego frame of the
 /// last and the motions into the last frames.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct NavSample {
     pub frames: Vec<FrameInput>,
     /// Ego `(x, y)` metres.
@@ -147,41 +148,69 @@ pub struct NavSample {
 impl NavSample {
     /// The network input of a sample: its last `steps` frames prepared as
     /// the runtime prepares a streamed frame, the goal of its targets, and
-    /// the motions between its scans ([`window_motions`], or the sample's
+    /// the motions between its scans (registered, or the sample's
     /// registered motions where it carries them).
     pub fn from_sample(
         sample: &SampleData,
         steps: usize,
         preprocess_config: &PreprocessConfig,
     ) -> Result<Self, ModelError> {
-        let frame_error = |frame: &FrameData, e: ModelError| ModelError::Frame {
-            sequence: sample.sequence.clone(),
-            frame: frame.index,
-            source: Box::new(e),
-        };
-        let history = &sample.history[sample.history.len().saturating_sub(steps)..];
-        let frames = history
+        let mut inputs = Self::from_run(sample, &[sample.targets.goal], steps, preprocess_config)?;
+        Ok(inputs.remove(0))
+    }
+
+    /// The network inputs of consecutive samples read together as `span`
+    /// ([`fusenav_data::SampleRun`]), one a goal of `goals` (oldest first,
+    /// the last at the span's frame t): what [`NavSample::from_sample`]
+    /// gives each, every frame prepared and every motion registered once.
+    pub fn from_run(
+        span: &SampleData,
+        goals: &[[f32; 2]],
+        steps: usize,
+        preprocess_config: &PreprocessConfig,
+    ) -> Result<Vec<Self>, ModelError> {
+        let history = &span.history;
+        let first_current = history.len().saturating_sub(goals.len());
+        let first_read = (first_current + 1).saturating_sub(steps);
+        let frames: Vec<FrameInput> = history[first_read..]
             .iter()
             .map(|frame| {
-                FrameInput::from_frame(frame, preprocess_config).map_err(|e| frame_error(frame, e))
+                FrameInput::from_frame(frame, preprocess_config).map_err(|e| ModelError::Frame {
+                    sequence: span.sequence.clone(),
+                    frame: frame.index,
+                    source: Box::new(e),
+                })
             })
             .collect::<Result<_, _>>()?;
-        let motions = match &sample.registered_motion {
-            Some(registered) => std::array::from_fn(|age| {
-                registered
-                    .len()
-                    .checked_sub(1 + age)
-                    .and_then(|k| registered[k])
-            }),
+        // The motion of each history frame onto the one before.
+        let registered: Vec<Option<RelativePose>> = match &span.registered_motion {
+            Some(registered) => registered.clone(),
             None => {
-                let scans: Vec<_> = sample.history.iter().map(|f| f.scan.present()).collect();
-                window_motions(&scans, &preprocess_config.registration)
+                let scans: Vec<_> = history.iter().map(|f| f.scan.present()).collect();
+                (0..scans.len())
+                    .map(|k| {
+                        let previous = scans[k.checked_sub(1)?];
+                        motion_prior(previous, scans[k], &preprocess_config.registration)
+                    })
+                    .collect()
             }
         };
-        Ok(Self {
-            frames,
-            goal: sample.targets.goal,
-            motions,
-        })
+        Ok(goals
+            .iter()
+            .enumerate()
+            .map(|(j, &goal)| {
+                let current = first_current + j;
+                let own = (current + 1).saturating_sub(steps)..=current;
+                Self {
+                    frames: frames[own.start() - first_read..=current - first_read].to_vec(),
+                    goal,
+                    motions: std::array::from_fn(|age| {
+                        current
+                            .checked_sub(age)
+                            .and_then(|k| registered.get(k).copied().flatten())
+                    }),
+                }
+            })
+            .collect())
     }
 }

@@ -57,16 +57,6 @@ pub fn motion_prior(
         .map(|r| relative_pose_vector(&r.motion))
 }
 
-/// The motions of a window of scans (oldest first), newest first
-/// ([`Motions`]): each scan registered onto the one before it as
-/// [`motion_prior`] does; None where the window is too short.
-pub fn window_motions(scans: &[Option<&Scan>], config: &RegistrationConfig) -> Motions {
-    std::array::from_fn(|age| {
-        let current = scans.len().checked_sub(1 + age)?;
-        motion_prior(scans[current.checked_sub(1)?], scans[current], config)
-    })
-}
-
 /// The motion prior of each sample's last frame, and the changes of motion
 /// before it.
 #[derive(Clone, Debug)]

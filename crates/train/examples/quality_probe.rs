@@ -53,7 +53,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let mut rng =
                     rand_chacha::ChaCha8Rng::seed_from_u64(i as u64 * 7 + u64::from(severity));
                 let health = corruption.map_or([1.0, 1.0], |c| {
-                    c.apply_to_window(&mut sample.history, severity, &mut rng)
+                    let health = c.apply_to_window(&mut sample.history, severity, &mut rng);
+                    health.last().copied().unwrap_or([1.0, 1.0])
                 });
                 let last = sample.current();
                 let image = match &last.image {

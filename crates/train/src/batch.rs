@@ -9,7 +9,8 @@ use std::sync::Mutex;
 
 use burn::prelude::*;
 use fusenav_core::nav::{RelativePose, Waypoints, POSE_DOF, WAYPOINTS};
-use fusenav_data::{SampleData, SampleSet};
+use fusenav_data::{SampleData, SampleRun, SampleSet, Targets};
+use fusenav_kitti::sidecar::BevGrid;
 use fusenav_model::prior::motion_prior;
 use fusenav_model::{ModelError, NavBatch, NavSample};
 use fusenav_points::{PreprocessConfig, RegistrationConfig};
@@ -69,14 +70,44 @@ pub fn prepare(
     })
 }
 
+/// The samples of a run read together, each as [`prepare`] gives it, with
+/// the health of its frame t of `health` (one for each frame of the span,
+/// [`fusenav_data::augment::corrupt`]); each but the first follows the one
+/// before it.
+pub fn prepare_run(
+    run: &SampleRun,
+    health: &[[f32; 2]],
+    steps: usize,
+    preprocess: &PreprocessConfig,
+) -> Result<Vec<Prepared>, ModelError> {
+    let goals: Vec<[f32; 2]> = run.members.iter().map(|m| m.targets.goal).collect();
+    let inputs = NavSample::from_run(&run.span, &goals, steps, preprocess)?;
+    Ok(inputs
+        .into_iter()
+        .zip(&run.members)
+        .enumerate()
+        .map(|(j, (input, member))| Prepared {
+            input,
+            targets: TargetData {
+                health: health.get(run.current_of(j)).copied().unwrap_or([1.0, 1.0]),
+                ..TargetData::new(&member.targets, &member.bev)
+            },
+            follows_previous: j > 0,
+        })
+        .collect())
+}
+
 impl TargetData {
     pub fn of(sample: &SampleData) -> Self {
-        let t = &sample.targets;
+        Self::new(&sample.targets, &sample.bev)
+    }
+
+    fn new(t: &Targets, bev: &BevGrid) -> Self {
         Self {
             waypoints: t.waypoints,
             command: t.command.index(),
             relative_pose: t.relative_pose,
-            bev: sample.bev.cells.iter().map(|&c| c as u8).collect(),
+            bev: bev.cells.iter().map(|&c| c as u8).collect(),
             health: [1.0, 1.0],
         }
     }

@@ -15,7 +15,7 @@ use std::time::Instant;
 
 use burn::optim::{AdamConfig, ModuleOptimizer};
 use burn::prelude::*;
-use fusenav_data::augment::{augment, corrupt};
+use fusenav_data::augment::{corrupt, Augmentation};
 use fusenav_data::loader::Loader;
 use fusenav_data::SampleSet;
 use fusenav_eval::{evaluate, EvalOptions};
@@ -26,7 +26,7 @@ use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use serde::Serialize;
 
-use crate::batch::{prepare, MotionCache, Prepared, MOTIONS_FILE};
+use crate::batch::{prepare_run, MotionCache, Prepared, MOTIONS_FILE};
 use crate::checkpoint::{load_checkpoint, replace_dir, save_checkpoint, EpochTotals, State};
 use crate::config::TrainConfig;
 use crate::error::{checkpoint, io, TrainError};
@@ -149,6 +149,35 @@ fn follows_previous(order: &[usize], samples: &[Sample], run: usize) -> Vec<bool
                 && samples[index - 1].frame + 1 == samples[index].frame
         })
         .collect()
+}
+
+/// The samples of an epoch in order, from a loader of runs of them.
+struct EpochSamples {
+    loader: Loader<Result<Vec<Prepared>, String>>,
+    run: std::vec::IntoIter<Prepared>,
+}
+
+impl EpochSamples {
+    /// Time spent waiting for the loader so far.
+    fn waited(&self) -> std::time::Duration {
+        self.loader.waited()
+    }
+}
+
+impl Iterator for EpochSamples {
+    type Item = Result<Prepared, String>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        loop {
+            if let Some(sample) = self.run.next() {
+                return Some(Ok(sample));
+            }
+            match self.loader.next()? {
+                Ok(run) => self.run = run.into_iter(),
+                Err(e) => return Some(Err(e)),
+            }
+        }
+    }
 }
 
 /// The saved network of `dir`, refused unless it is the kind and variant
@@ -326,8 +355,12 @@ impl Run<'_> {
         self.options.run_dir.join(MOTIONS_FILE)
     }
 
-    /// The loader of an epoch's samples from position `start` of its order:
-    /// loaded, augmented and prepared on worker threads.
+    /// The samples of an epoch from position `start` of its order, loaded,
+    /// augmented and prepared on worker threads a run of consecutive samples
+    /// at a time: a run's frames are read, corrupted, augmented and prepared
+    /// once for all its windows, so that the frames its samples share in a
+    /// batch are the ones each would have seen. A run that `start` cuts is
+    /// prepared whole, as the epoch from its beginning prepared it.
     fn loader(
         &self,
         train_set: &Arc<SampleSet>,
@@ -335,9 +368,9 @@ impl Run<'_> {
         start: usize,
         steps: usize,
         preprocess: PreprocessConfig,
-    ) -> Loader<Result<Prepared, String>> {
+    ) -> EpochSamples {
         let recipe = &self.config.recipe;
-        let mut order = epoch_order(
+        let order = epoch_order(
             train_set.len(),
             recipe.max_train_samples,
             recipe.seed,
@@ -345,41 +378,62 @@ impl Run<'_> {
             recipe.shuffle_block,
             recipe.consecutive_samples,
         );
-        order.drain(..start.min(order.len()));
         let run = recipe.consecutive_samples.max(1);
         let follows = follows_previous(&order, train_set.samples(), run);
+        let mut runs: Vec<std::ops::Range<usize>> = Vec::new();
+        for (p, &follows) in follows.iter().enumerate() {
+            match runs.last_mut() {
+                Some(last) if follows => last.end = p + 1,
+                _ => runs.push(p..p + 1),
+            }
+        }
+        let first = runs.partition_point(|r| r.end <= start);
+        runs.drain(..first);
+        let cut = runs.first().map_or(0, |r| start.saturating_sub(r.start));
         let (set, augment_config, seed) =
             (train_set.clone(), self.config.augment.clone(), recipe.seed);
         let motions = self.motions.clone();
-        Loader::spawn(
-            order,
+        let loader = Loader::spawn(
+            (0..runs.len()).collect(),
             recipe.workers,
-            2 * recipe.batch_size,
-            move |position, index| {
-                let mut sample = set.load(index).map_err(|e| e.to_string())?;
-                motions.fill(&set, index, &mut sample);
-                // The samples of a run draw their corruption and augmentation
-                // alike (from its first index), their prior dropout apart.
+            (2 * recipe.batch_size).div_ceil(run),
+            move |position, _| {
+                let positions = runs[position].clone();
+                let first = order[positions.start];
+                let indices = first..first + positions.len();
+                let mut samples = set.load_run(indices.clone()).map_err(|e| e.to_string())?;
+                motions.fill(&set, first, &mut samples.span);
                 let draws = |stream: u64, key: usize| {
                     rand_chacha::ChaCha8Rng::seed_from_u64(
                         seed ^ ((epoch as u64) << 40 | stream << 32 | key as u64)
                             .wrapping_mul(0x9E37_79B9_7F4A_7C15),
                     )
                 };
-                let first = index - index % run;
-                let health = corrupt(&mut sample, &augment_config, &mut draws(1, first));
-                augment(&mut sample, &augment_config, &mut draws(2, first));
-                let mut prepared =
-                    prepare(&sample, steps, &preprocess).map_err(|e| e.to_string())?;
-                prepared.targets.health = health;
-                prepared.follows_previous = follows[position];
+                let health = corrupt(&mut samples.span, &augment_config, &mut draws(1, first));
+                let mut rng = draws(2, first);
+                let augmentation = Augmentation::draw(&augment_config, &mut rng);
+                augmentation.apply(&mut samples.span, &mut rng);
+                for member in &mut samples.members {
+                    augmentation.apply_to_labels(&mut member.targets, &mut member.bev);
+                }
+                let mut prepared = prepare_run(&samples, &health, steps, &preprocess)
+                    .map_err(|e| e.to_string())?;
                 let dropout = augment_config.prior_dropout_prob.clamp(0.0, 1.0);
-                if draws(3, index).random_bool(dropout) {
-                    prepared.input.motions = Default::default();
+                for (sample, index) in prepared.iter_mut().zip(indices) {
+                    if draws(3, index).random_bool(dropout) {
+                        sample.input.motions = Default::default();
+                    }
+                }
+                if position == 0 {
+                    prepared.drain(..cut.min(prepared.len()));
                 }
                 Ok(prepared)
             },
-        )
+        );
+        EpochSamples {
+            loader,
+            run: Vec::new().into_iter(),
+        }
     }
 
     /// The optimiser steps of one epoch.

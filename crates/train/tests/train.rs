@@ -395,6 +395,75 @@ impl ModuleVisitor for CompareGradients {
     }
 }
 
+/// Consecutive samples read, augmented and prepared together are the
+/// samples prepared apart, to the bit, with the motions registered from the
+/// scans or read from the cache: a training batch of runs sees what its
+/// samples would have shown one by one.
+#[test]
+fn a_run_prepared_together_is_its_samples_prepared_apart() {
+    use fusenav_data::augment::{augment, AugmentConfig, Augmentation};
+    use fusenav_train::batch::{prepare_run, MotionCache};
+    use rand::SeedableRng;
+    let dir = tempfile::tempdir().unwrap();
+    common::tiny_dataset(dir.path());
+    let config = common::tiny_config(dir.path());
+    let set = SampleSet::open(&config.dataset, Part::Train).unwrap();
+    let preprocess = fusenav_points::PreprocessConfig::default();
+    let steps = config.dataset.window.history;
+    // The geometric augmentations and the shading only: the noise is drawn
+    // per scan, and a run draws it once for a frame its samples share.
+    let geometric = AugmentConfig {
+        flip_prob: 1.0,
+        brightness_contrast_prob: 1.0,
+        rotate_prob: 1.0,
+        scale_prob: 1.0,
+        ..AugmentConfig::none()
+    };
+    let consecutive = |i: usize| {
+        let (first, sample) = (set.samples()[i], set.samples()[i + 3]);
+        sample.sequence == first.sequence && sample.frame == first.frame + 3
+    };
+    let start = (0..set.len() - 3)
+        .find(|&i| consecutive(i))
+        .expect("four consecutive samples");
+    let samples = start..start + 4;
+    let cache = MotionCache::new(preprocess.registration.clone());
+    for cached in [false, true] {
+        let mut run = set.load_run(samples.clone()).unwrap();
+        if cached {
+            cache.fill(&set, samples.start, &mut run.span);
+        }
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let augmentation = Augmentation::draw(&geometric, &mut rng);
+        augmentation.apply(&mut run.span, &mut rng);
+        for member in &mut run.members {
+            augmentation.apply_to_labels(&mut member.targets, &mut member.bev);
+        }
+        let health = vec![[0.5, 1.0]; run.span.history.len()];
+        let together = prepare_run(&run, &health, steps, &preprocess).unwrap();
+        assert_eq!(together.len(), samples.len());
+        for (j, i) in samples.clone().enumerate() {
+            let mut alone = set.load(i).unwrap();
+            if cached {
+                cache.fill(&set, i, &mut alone);
+            }
+            augment(
+                &mut alone,
+                &geometric,
+                &mut rand_chacha::ChaCha8Rng::seed_from_u64(9),
+            );
+            let apart = prepare(&alone, steps, &preprocess).unwrap();
+            let sample = &together[j];
+            assert!(sample.input == apart.input, "sample {i}, cached {cached}");
+            assert!(sample.input.motions.iter().flatten().count() >= 3);
+            assert_eq!(sample.targets.waypoints, apart.targets.waypoints);
+            assert_eq!(sample.targets.bev, apart.targets.bev);
+            assert_eq!(sample.targets.health, [0.5, 1.0]);
+            assert_eq!(sample.follows_previous, j > 0);
+        }
+    }
+}
+
 #[test]
 fn cached_motions_are_the_registered_ones_and_move_with_a_flip() {
     use fusenav_data::augment::flip;
