@@ -16,7 +16,7 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::corrupt::{gaussian, Corruption, Target, SEVERITIES};
-use crate::sample::SampleData;
+use crate::sample::{SampleData, SampleRun};
 use crate::targets::Targets;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -189,9 +189,18 @@ impl Augmentation {
         }
     }
 
+    /// Applies the augmentation to a run's frames (its span) once, and moves
+    /// each of its samples' targets and BEV grid as the frames.
+    pub fn apply_to_run(&self, run: &mut SampleRun, rng: &mut impl Rng) {
+        self.apply(&mut run.span, rng);
+        for member in &mut run.members {
+            self.apply_to_labels(&mut member.targets, &mut member.bev);
+        }
+    }
+
     /// Moves another sample's targets and BEV grid as [`Augmentation::apply`]
-    /// moves the frames (a member of a run whose span it augmented).
-    pub fn apply_to_labels(&self, targets: &mut Targets, bev: &mut BevGrid) {
+    /// moves the frames.
+    fn apply_to_labels(&self, targets: &mut Targets, bev: &mut BevGrid) {
         if self.flip {
             mirror_labels(targets, bev);
         }

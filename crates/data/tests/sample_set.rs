@@ -165,10 +165,7 @@ fn a_runs_augmentation_moves_each_samples_labels_as_its_own_would() {
     let mut run = set.load_run(1..4).unwrap();
     let mut generator = rng();
     let augmentation = Augmentation::draw(&geometric, &mut generator);
-    augmentation.apply(&mut run.span, &mut generator);
-    for member in &mut run.members {
-        augmentation.apply_to_labels(&mut member.targets, &mut member.bev);
-    }
+    augmentation.apply_to_run(&mut run, &mut generator);
     for (j, member) in run.members.iter().enumerate() {
         let mut alone = set.load(1 + j).unwrap();
         let clean = alone.clone();

@@ -183,16 +183,18 @@ impl NavSample {
             })
             .collect::<Result<_, _>>()?;
         // The motion of each history frame onto the one before.
-        let registered: Vec<Option<RelativePose>> = match &span.registered_motion {
-            Some(registered) => registered.clone(),
+        let from_scans: Vec<Option<RelativePose>>;
+        let registered = match &span.registered_motion {
+            Some(registered) => registered,
             None => {
                 let scans: Vec<_> = history.iter().map(|f| f.scan.present()).collect();
-                (0..scans.len())
+                from_scans = (0..scans.len())
                     .map(|k| {
                         let previous = scans[k.checked_sub(1)?];
                         motion_prior(previous, scans[k], &preprocess_config.registration)
                     })
-                    .collect()
+                    .collect();
+                &from_scans
             }
         };
         Ok(goals

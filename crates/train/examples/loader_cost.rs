@@ -64,10 +64,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(i as u64);
             let health = corrupt(&mut samples.span, &config.augment, &mut rng);
             let augmentation = Augmentation::draw(&config.augment, &mut rng);
-            augmentation.apply(&mut samples.span, &mut rng);
-            for member in &mut samples.members {
-                augmentation.apply_to_labels(&mut member.targets, &mut member.bev);
-            }
+            augmentation.apply_to_run(&mut samples, &mut rng);
             prepare_run(&samples, &health, steps, &preprocess)?;
         }
         Ok(1e3 * started.elapsed().as_secs_f64() / count)

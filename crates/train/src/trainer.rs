@@ -412,10 +412,7 @@ impl Run<'_> {
                 let health = corrupt(&mut samples.span, &augment_config, &mut draws(1, first));
                 let mut rng = draws(2, first);
                 let augmentation = Augmentation::draw(&augment_config, &mut rng);
-                augmentation.apply(&mut samples.span, &mut rng);
-                for member in &mut samples.members {
-                    augmentation.apply_to_labels(&mut member.targets, &mut member.bev);
-                }
+                augmentation.apply_to_run(&mut samples, &mut rng);
                 let mut prepared = prepare_run(&samples, &health, steps, &preprocess)
                     .map_err(|e| e.to_string())?;
                 let dropout = augment_config.prior_dropout_prob.clamp(0.0, 1.0);

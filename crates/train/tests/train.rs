@@ -435,10 +435,7 @@ fn a_run_prepared_together_is_its_samples_prepared_apart() {
         }
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
         let augmentation = Augmentation::draw(&geometric, &mut rng);
-        augmentation.apply(&mut run.span, &mut rng);
-        for member in &mut run.members {
-            augmentation.apply_to_labels(&mut member.targets, &mut member.bev);
-        }
+        augmentation.apply_to_run(&mut run, &mut rng);
         let health = vec![[0.5, 1.0]; run.span.history.len()];
         let together = prepare_run(&run, &health, steps, &preprocess).unwrap();
         assert_eq!(together.len(), samples.len());
