@@ -13,5 +13,5 @@ pub mod sample;
 pub mod targets;
 
 pub use predictor::Predictor;
-pub use sample::{FrameData, RunMember, SampleData, SampleRun, SampleSet};
+pub use sample::{FrameData, RunMember, SampleData, SampleLabels, SampleRun, SampleSet};
 pub use targets::{Command, Targets};

@@ -56,6 +56,17 @@ pub struct SampleData {
 }
 
 impl SampleData {
+    pub fn labels(&self) -> SampleLabels<'_> {
+        SampleLabels {
+            sequence: &self.sequence,
+            frame: self.frame,
+            targets: &self.targets,
+            bev: &self.bev,
+            tags: self.tags.as_ref(),
+            past_motion: &self.past_motion,
+        }
+    }
+
     pub fn current(&self) -> &FrameData {
         &self.history[self.history.len() - 1]
     }
@@ -83,19 +94,111 @@ pub struct SampleRun {
     pub members: Vec<RunMember>,
 }
 
-/// A sample of a [`SampleRun`]: its frame t and what it is trained towards.
+/// A sample of a [`SampleRun`]: its frame t, what it is trained towards and
+/// its scenario tags.
 #[derive(Clone, Debug)]
 pub struct RunMember {
     pub frame: usize,
     pub targets: Targets,
     pub bev: BevGrid,
+    pub tags: Option<FrameRecord>,
 }
 
 impl SampleRun {
+    /// A run of one sample.
+    pub fn of_sample(sample: SampleData) -> Self {
+        let member = RunMember {
+            frame: sample.frame,
+            targets: sample.targets,
+            bev: sample.bev.clone(),
+            tags: sample.tags.clone(),
+        };
+        Self {
+            span: sample,
+            members: vec![member],
+        }
+    }
+
     /// The position in the span's history of member `j`'s frame t.
     pub fn current_of(&self, j: usize) -> usize {
         self.span.history.len() - self.members.len() + j
     }
+
+    /// Member `j` as [`SampleSet::load`] reads it alone, cut out of the span
+    /// (with whatever corruption or augmentation the span went through).
+    pub fn member(&self, j: usize) -> SampleData {
+        let (read, window_start) = self.frames_of(j);
+        let span = &self.span;
+        let history = span.history[read.clone()]
+            .iter()
+            .map(|frame| {
+                if frame.index >= window_start {
+                    frame.clone()
+                } else {
+                    FrameData {
+                        image: Observation::Missing,
+                        projection: None,
+                        scan: frame.scan.clone(),
+                        ..*frame
+                    }
+                }
+            })
+            .collect();
+        let member = &self.members[j];
+        SampleData {
+            sequence: span.sequence.clone(),
+            frame: member.frame,
+            window_frames: member.frame + 1 - window_start,
+            history,
+            targets: member.targets,
+            bev: member.bev.clone(),
+            tags: member.tags.clone(),
+            past_motion: span.past_motion[read.clone()].to_vec(),
+            registered_motion: span
+                .registered_motion
+                .as_ref()
+                .map(|motions| motions[read].to_vec()),
+        }
+    }
+
+    /// The labels of member `j`, as its [`SampleRun::member`] has them.
+    pub fn labels_of(&self, j: usize) -> SampleLabels<'_> {
+        let member = &self.members[j];
+        SampleLabels {
+            sequence: &self.span.sequence,
+            frame: member.frame,
+            targets: &member.targets,
+            bev: &member.bev,
+            tags: member.tags.as_ref(),
+            past_motion: &self.span.past_motion[self.frames_of(j).0],
+        }
+    }
+
+    /// The positions in the span's history of the frames member `j` reads,
+    /// and the first frame of its window.
+    fn frames_of(&self, j: usize) -> (std::ops::RangeInclusive<usize>, usize) {
+        let current = self.current_of(j);
+        let t = self.members[j].frame;
+        // Every member's window is as long; the span's reaches back to the
+        // first member's.
+        let window_frames = self.span.window_frames + 1 - self.members.len();
+        let window_start = t + 1 - window_frames;
+        let first = (t + 1).saturating_sub(MOTIONS + 1).min(window_start);
+        (first - self.span.history[0].index..=current, window_start)
+    }
+}
+
+/// What a sample knows besides its sensors' frames: where it is, what it is
+/// trained towards, its tags and the ground-truth motion of its history.
+#[derive(Clone, Copy, Debug)]
+pub struct SampleLabels<'a> {
+    pub sequence: &'a str,
+    pub frame: usize,
+    pub targets: &'a Targets,
+    pub bev: &'a BevGrid,
+    pub tags: Option<&'a FrameRecord>,
+    /// As [`SampleData::past_motion`].
+    pub past_motion: &'a [RelativePose],
 }
 
 struct SequenceData {
@@ -301,10 +404,15 @@ impl SampleSet {
                 } else {
                     self.labels(j)?
                 };
+                let tags = self.sequences[first.sequence]
+                    .tags
+                    .as_ref()
+                    .map(|tags| tags[frame].clone());
                 Ok(RunMember {
                     frame,
                     targets,
                     bev,
+                    tags,
                 })
             })
             .collect::<Result<_, KittiError>>()?;

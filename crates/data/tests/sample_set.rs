@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use fusenav_data::augment::{augment, AugmentConfig, Augmentation};
 use fusenav_data::loader::Loader;
-use fusenav_data::SampleSet;
+use fusenav_data::{SampleData, SampleSet};
 use fusenav_kitti::dataset::{DatasetIndex, Part, WindowConfig};
 use fusenav_kitti::sequence::open_odometry_sequence;
 use fusenav_kitti::sidecar::BevClass;
@@ -130,6 +130,38 @@ fn a_run_reads_each_frame_once_and_keeps_each_samples_labels() {
     }
     let last = set.load(4).unwrap();
     assert_eq!(span.targets, last.targets);
+    // Each member cut out of the span is the sample as read alone, also
+    // where its motion history starts after the span's (frame 9 of 6..=9).
+    for indices in [2..5, 3..7] {
+        let run = set.load_run(indices.clone()).unwrap();
+        for j in 0..run.members.len() {
+            let (member, alone) = (run.member(j), set.load(indices.start + j).unwrap());
+            let frames = |s: &SampleData| s.history.iter().map(|f| f.index).collect::<Vec<_>>();
+            assert_eq!(
+                frames(&member),
+                frames(&alone),
+                "frames of frame {}",
+                alone.frame
+            );
+            for (cut, read) in member.history.iter().zip(&alone.history) {
+                assert_eq!(cut.image, read.image, "image of frame {}", read.index);
+                assert_eq!(cut.projection, read.projection);
+                assert_eq!(cut.scan, read.scan);
+                assert_eq!(cut.stamp_secs, read.stamp_secs);
+            }
+            assert_eq!(
+                (member.frame, member.window_frames),
+                (alone.frame, alone.window_frames)
+            );
+            assert_eq!(member.past_motion, alone.past_motion);
+            assert_eq!(member.targets, alone.targets);
+            assert_eq!(member.bev, alone.bev);
+            assert_eq!(member.tags, alone.tags);
+            let labels = run.labels_of(j);
+            assert_eq!(labels.past_motion, &alone.past_motion[..]);
+            assert_eq!(labels.frame, alone.frame);
+        }
+    }
 
     // Samples two frames apart are no run: the error names the sequence.
     let window = WindowConfig {

@@ -18,7 +18,7 @@ use fusenav_core::se3::{repeated_positions, Pose};
 use fusenav_data::targets::{
     pose_from_relative_vector, relative_pose_vector, COMMAND_HORIZON, WAYPOINTS, WAYPOINT_STRIDE,
 };
-use fusenav_data::{Command, SampleData};
+use fusenav_data::{Command, SampleData, SampleLabels, SampleRun};
 
 use fusenav_core::driving::{Ahead, DriverStyle};
 use fusenav_core::nav::Decision;
@@ -57,8 +57,8 @@ impl Baseline {
 
     /// Waypoints and command of the last frame; the relative pose estimate
     /// of t is dT_{t-1}, the motion before it.
-    pub fn predict_one(self, sample: &SampleData) -> Decision {
-        let motions = &sample.past_motion;
+    pub fn predict_one(self, sample: &SampleLabels) -> Decision {
+        let motions = sample.past_motion;
         let last = motions.last().copied().unwrap_or([0.0; 6]);
         let before = if motions.len() >= 2 {
             motions[motions.len() - 2]
@@ -68,7 +68,7 @@ impl Baseline {
         let step = pose_from_relative_vector(&last);
         let horizon = COMMAND_HORIZON as f64;
         let speed = step.translation.vector.xy().norm(); // metres a frame
-        let expert = sample.tags.as_ref().and_then(|t| t.expert.as_ref());
+        let expert = sample.tags.and_then(|t| t.expert.as_ref());
         let (positions, heading_deg) = match (self, expert) {
             (Baseline::Oracle, Some(expert)) => {
                 let route = Route::new(&sample.targets.waypoints);
@@ -255,7 +255,17 @@ impl Predictor for Baseline {
     }
 
     fn predict(&mut self, samples: &[SampleData]) -> Result<Vec<Decision>, String> {
-        Ok(samples.iter().map(|s| self.predict_one(s)).collect())
+        Ok(samples
+            .iter()
+            .map(|s| self.predict_one(&s.labels()))
+            .collect())
+    }
+
+    fn predict_runs(&mut self, runs: &[SampleRun]) -> Result<Vec<Decision>, String> {
+        Ok(runs
+            .iter()
+            .flat_map(|run| (0..run.members.len()).map(|j| self.predict_one(&run.labels_of(j))))
+            .collect())
     }
 
     fn batch_size(&self) -> usize {

@@ -9,7 +9,7 @@ use fusenav_core::Pose;
 use fusenav_data::corrupt::Corruption;
 use fusenav_data::loader::Loader;
 use fusenav_data::targets::pose_from_relative_vector;
-use fusenav_data::{SampleData, SampleSet};
+use fusenav_data::{SampleLabels, SampleRun, SampleSet};
 use fusenav_kitti::sidecar::FrameRecord;
 use fusenav_metrics::bev::{BevIou, BevIouSummary};
 use fusenav_metrics::navigation::{ade, fde, NavigationScores, NavigationSummary, NA_THRESHOLD_M};
@@ -30,12 +30,16 @@ pub const LP_WINDOW: usize = 10;
 #[derive(Clone, Debug)]
 pub struct EvalOptions {
     pub corruption: Option<(Corruption, u8)>,
-    /// Seeds the corruptions (each sample gets its own stream from it).
+    /// Seeds the corruptions (each run of samples gets its own stream from it).
     pub seed: u64,
     /// Evaluate only the first this many samples.
     pub max_samples: Option<usize>,
     /// Threads that read and corrupt samples ahead of the predictor.
     pub workers: usize,
+    /// Consecutive samples of a drive are read, corrupted and handed to the
+    /// predictor in runs of at most this many (and at most a batch), the
+    /// frames their windows share read once.
+    pub consecutive: usize,
 }
 
 impl Default for EvalOptions {
@@ -45,6 +49,7 @@ impl Default for EvalOptions {
             seed: 0,
             max_samples: None,
             workers: 2,
+            consecutive: 8,
         }
     }
 }
@@ -188,23 +193,50 @@ impl EvalResult {
     }
 }
 
-/// Sample `index` under the corruption of `options`, and the health of
-/// (camera, LiDAR) at its frame t.
-fn corrupted_sample(
+/// The samples `indices` (consecutive) read as one run under the corruption
+/// of `options`, and the health of (camera, LiDAR) at each frame of its span.
+/// A corruption that delays a stream reads a run of one sample.
+fn corrupted_run(
     set: &SampleSet,
-    index: usize,
+    indices: std::ops::Range<usize>,
     options: &EvalOptions,
-) -> Result<(SampleData, [f32; 2]), fusenav_kitti::KittiError> {
+) -> Result<(SampleRun, Vec<[f32; 2]>), fusenav_kitti::KittiError> {
     let Some((corruption, severity)) = options.corruption else {
-        return Ok((set.load(index)?, [1.0, 1.0]));
+        let run = set.load_run(indices)?;
+        let health = vec![[1.0, 1.0]; run.span.history.len()];
+        return Ok((run, health));
     };
-    let (camera_delay, lidar_delay) = corruption.delays(severity);
-    let mut sample = set.load_delayed(index, camera_delay, lidar_delay)?;
+    let mut run = match corruption.delays(severity) {
+        (0, 0) => set.load_run(indices.clone())?,
+        (camera_delay, lidar_delay) => {
+            SampleRun::of_sample(set.load_delayed(indices.start, camera_delay, lidar_delay)?)
+        }
+    };
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(
-        options.seed ^ (index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+        options.seed ^ (indices.start as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
     );
-    let health = corruption.apply_to_window(&mut sample.history, severity, &mut rng);
-    Ok((sample, health.last().copied().unwrap_or([1.0, 1.0])))
+    let health = corruption.apply_to_window(&mut run.span.history, severity, &mut rng);
+    Ok((run, health))
+}
+
+/// The first `total` samples of `set` cut into runs of at most `longest`
+/// consecutive frames of a drive.
+fn runs_of(set: &SampleSet, total: usize, longest: usize) -> Vec<std::ops::Range<usize>> {
+    let samples = set.samples();
+    let mut runs: Vec<std::ops::Range<usize>> = Vec::new();
+    for i in 0..total {
+        match runs.last_mut() {
+            Some(run)
+                if run.len() < longest
+                    && samples[i - 1].sequence == samples[i].sequence
+                    && samples[i - 1].frame + 1 == samples[i].frame =>
+            {
+                run.end = i + 1
+            }
+            _ => runs.push(i..i + 1),
+        }
+    }
+    runs
 }
 
 /// Evaluates `predictor` on `set`; `progress(done, total)` after each batch.
@@ -215,43 +247,68 @@ pub fn evaluate(
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<EvalResult, EvalError> {
     let total = options.max_samples.map_or(set.len(), |m| m.min(set.len()));
+    let batch_size = predictor.batch_size().max(1);
+    let delayed = options
+        .corruption
+        .is_some_and(|(c, severity)| c.delays(severity) != (0, 0));
+    let longest = if delayed {
+        1
+    } else {
+        options.consecutive.clamp(1, batch_size)
+    };
+    let runs = runs_of(&set, total, longest);
+    // Runs in order, as many to a predictor call as its batch holds.
+    let mut batches: Vec<usize> = Vec::new();
+    let mut filled = batch_size;
+    for run in &runs {
+        if filled + run.len() > batch_size {
+            batches.push(0);
+            filled = 0;
+        }
+        filled += run.len();
+        *batches.last_mut().expect("a batch was opened") += 1;
+    }
     let loader = {
         let (set, options) = (set.clone(), options.clone());
+        let lookahead = 2 * batches.iter().max().copied().unwrap_or(1);
         Loader::spawn(
-            (0..total).collect(),
+            (0..runs.len()).collect(),
             options.workers,
-            2 * predictor.batch_size().max(1),
-            move |_, i| corrupted_sample(&set, i, &options),
+            lookahead,
+            move |_, r| corrupted_run(&set, runs[r].clone(), &options),
         )
     };
     let name = predictor.name();
     let mut frames = Vec::with_capacity(total);
-    let mut batch = Vec::with_capacity(predictor.batch_size());
-    let mut healths = Vec::with_capacity(predictor.batch_size());
-    let mut loader = loader.peekable();
-    while loader.peek().is_some() {
-        batch.clear();
-        healths.clear();
-        for loaded in loader.by_ref().take(predictor.batch_size().max(1)) {
-            let (sample, health) = loaded?;
-            batch.push(sample);
-            healths.push(health);
-        }
-        let predictions = predictor
-            .predict(&batch)
-            .map_err(|message| EvalError::Predictor {
-                predictor: name.clone(),
-                message,
-            })?;
-        if predictions.len() != batch.len() {
+    let mut loader = loader;
+    for runs_in_batch in batches {
+        let (batch, healths): (Vec<SampleRun>, Vec<Vec<[f32; 2]>>) = loader
+            .by_ref()
+            .take(runs_in_batch)
+            .collect::<Result<Vec<_>, _>>()?
+            .into_iter()
+            .unzip();
+        let predictions =
+            predictor
+                .predict_runs(&batch)
+                .map_err(|message| EvalError::Predictor {
+                    predictor: name.clone(),
+                    message,
+                })?;
+        let expected: usize = batch.iter().map(|run| run.members.len()).sum();
+        if predictions.len() != expected {
             return Err(EvalError::Count {
                 predictor: name,
                 found: predictions.len(),
-                expected: batch.len(),
+                expected,
             });
         }
-        for ((sample, health), prediction) in batch.iter().zip(&healths).zip(predictions) {
-            frames.push(frame_result(sample, prediction, *health));
+        let mut predictions = predictions.into_iter();
+        for (run, health) in batch.iter().zip(&healths) {
+            for (j, prediction) in predictions.by_ref().take(run.members.len()).enumerate() {
+                let health = health.get(run.current_of(j)).copied().unwrap_or([1.0, 1.0]);
+                frames.push(frame_result(&run.labels_of(j), prediction, health));
+            }
         }
         progress(frames.len(), total);
     }
@@ -264,7 +321,7 @@ pub fn evaluate(
     })
 }
 
-fn frame_result(sample: &SampleData, prediction: Decision, health: [f32; 2]) -> FrameResult {
+fn frame_result(sample: &SampleLabels, prediction: Decision, health: [f32; 2]) -> FrameResult {
     let bev = prediction.bev.as_ref().map(|cells| {
         let truth: Vec<u8> = sample.bev.cells.iter().map(|&c| c as u8).collect();
         let mut iou = BevIou::default();
@@ -272,9 +329,9 @@ fn frame_result(sample: &SampleData, prediction: Decision, health: [f32; 2]) -> 
         iou
     });
     FrameResult {
-        sequence: sample.sequence.clone(),
+        sequence: sample.sequence.to_string(),
         frame: sample.frame,
-        tags: sample.tags.clone(),
+        tags: sample.tags.cloned(),
         ade_m: ade(&prediction.waypoints, &sample.targets.waypoints),
         fde_m: fde(&prediction.waypoints, &sample.targets.waypoints),
         command_pred: prediction.command,

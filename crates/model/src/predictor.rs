@@ -3,7 +3,7 @@
 
 use burn::prelude::*;
 use fusenav_core::nav::{Decision, POSE_DOF, WAYPOINTS};
-use fusenav_data::{Predictor, SampleData};
+use fusenav_data::{Predictor, SampleData, SampleRun};
 use fusenav_points::PreprocessConfig;
 use rayon::prelude::*;
 
@@ -83,9 +83,31 @@ impl NetworkPredictor {
             .collect()
     }
 
-    /// The network's output for prepared inputs.
-    pub fn forward(&self, inputs: &[NavSample]) -> Result<NavOutput, String> {
-        let batch = NavBatch::from_samples(inputs, &self.device).map_err(|e| e.to_string())?;
+    /// The network's inputs of every sample of `runs`, each run prepared as
+    /// one (the runs in parallel), and for each whether it follows the one
+    /// before it ([`NavBatch::sharing_frames`]).
+    pub fn run_inputs(&self, runs: &[SampleRun]) -> Result<(Vec<NavSample>, Vec<bool>), String> {
+        let steps = self.network.steps();
+        let prepared: Vec<Vec<NavSample>> = runs
+            .par_iter()
+            .map(|run| {
+                let goals: Vec<[f32; 2]> = run.members.iter().map(|m| m.targets.goal).collect();
+                NavSample::from_run(&run.span, &goals, steps, &self.preprocess)
+                    .map_err(|e| e.to_string())
+            })
+            .collect::<Result<_, _>>()?;
+        let follows = prepared
+            .iter()
+            .flat_map(|run| (0..run.len()).map(|j| j > 0))
+            .collect();
+        Ok((prepared.into_iter().flatten().collect(), follows))
+    }
+
+    /// The network's output for prepared inputs, each that `follows` the
+    /// one before it encoding only its newest frame.
+    pub fn forward(&self, inputs: &[NavSample], follows: &[bool]) -> Result<NavOutput, String> {
+        let batch =
+            NavBatch::sharing_frames(inputs, follows, &self.device).map_err(|e| e.to_string())?;
         Ok(self.network.forward(&batch))
     }
 }
@@ -101,6 +123,11 @@ impl Predictor for NetworkPredictor {
 
     fn predict(&mut self, samples: &[SampleData]) -> Result<Vec<Decision>, String> {
         let inputs = self.inputs(samples)?;
-        Ok(decisions(self.forward(&inputs)?))
+        Ok(decisions(self.forward(&inputs, &[])?))
+    }
+
+    fn predict_runs(&mut self, runs: &[SampleRun]) -> Result<Vec<Decision>, String> {
+        let (inputs, follows) = self.run_inputs(runs)?;
+        Ok(decisions(self.forward(&inputs, &follows)?))
     }
 }

@@ -1,14 +1,16 @@
 //! One inference path: what `fusenav eval` scores for a frame is what
 //! `fusenav run` decides for it, on a generated sequence, with the shipped
-//! model (same frame preparation, motion prior and temporal window).
+//! model (same frame preparation, motion prior and temporal window), and
+//! what it decides for runs of consecutive samples read and encoded
+//! together is what it decides for each sample alone.
 
 use std::path::Path;
 use std::sync::Arc;
 
 use burn::prelude::*;
 use fusenav_data::targets::goal_at;
-use fusenav_data::SampleSet;
-use fusenav_eval::{evaluate, EvalOptions};
+use fusenav_data::{Predictor, SampleData, SampleSet};
+use fusenav_eval::{evaluate, Decision, EvalOptions};
 use fusenav_kitti::dataset::{CustomSplit, DatasetConfig, Part, Split};
 use fusenav_model::{Network, NetworkPredictor};
 use fusenav_runtime::{run, NetworkInput, RunOptions, StreamingNetwork};
@@ -26,6 +28,19 @@ fn generate(root: &Path, frames: usize) {
         ..SequenceConfig::default()
     }];
     fusenav_synth::generate(&config, root, &mut |_| std::ops::ControlFlow::Continue(())).unwrap();
+}
+
+/// The network deciding each sample alone (the predictor's default for runs).
+struct SampleBySample(NetworkPredictor);
+
+impl Predictor for SampleBySample {
+    fn name(&self) -> String {
+        self.0.name()
+    }
+
+    fn predict(&mut self, samples: &[SampleData]) -> Result<Vec<Decision>, String> {
+        self.0.predict(samples)
+    }
 }
 
 #[test]
@@ -46,13 +61,45 @@ fn eval_and_run_decide_the_same_for_every_frame() {
         window: Default::default(),
     };
     let set = Arc::new(SampleSet::open(&dataset, Part::Test).unwrap());
-    let mut predictor = NetworkPredictor::new(&network, &device, 4);
-    let evaluated = evaluate(set, &mut predictor, &EvalOptions::default(), &mut |_, _| {}).unwrap();
+    let mut predictor = NetworkPredictor::new(&network, &device, 8);
+    let options = EvalOptions {
+        consecutive: 4,
+        ..EvalOptions::default()
+    };
+    let evaluated = evaluate(set.clone(), &mut predictor, &options, &mut |_, _| {}).unwrap();
     assert!(
         evaluated.frames.len() >= 30,
         "{} frames",
         evaluated.frames.len()
     );
+    let mut alone = SampleBySample(NetworkPredictor::new(&network, &device, 8));
+    let each_alone = evaluate(set, &mut alone, &options, &mut |_, _| {}).unwrap();
+    assert_eq!(each_alone.frames.len(), evaluated.frames.len());
+    for (a, b) in each_alone.frames.iter().zip(&evaluated.frames) {
+        assert_eq!((&a.sequence, a.frame), (&b.sequence, b.frame));
+        assert_eq!(a.prediction.command, b.prediction.command);
+        for (x, y) in a
+            .prediction
+            .waypoints
+            .iter()
+            .flatten()
+            .chain(&a.prediction.relative_pose)
+            .zip(
+                b.prediction
+                    .waypoints
+                    .iter()
+                    .flatten()
+                    .chain(&b.prediction.relative_pose),
+            )
+        {
+            assert!(
+                (x - y).abs() < 1e-5,
+                "frame {}: {x} alone, {y} in a run",
+                a.frame
+            );
+        }
+        assert_eq!(a.extrapolable, b.extrapolable);
+    }
 
     let sequence = fusenav_kitti::sequence::discover(&dir.path().join("sequences/00"))
         .unwrap()

@@ -102,7 +102,7 @@ impl TargetData {
         Self::new(&sample.targets, &sample.bev)
     }
 
-    fn new(t: &Targets, bev: &BevGrid) -> Self {
+    pub fn new(t: &Targets, bev: &BevGrid) -> Self {
         Self {
             waypoints: t.waypoints,
             command: t.command.index(),

@@ -3,8 +3,8 @@
 
 use burn::prelude::*;
 use fusenav_core::nav::Decision;
-use fusenav_data::{Predictor, SampleData};
-use fusenav_model::{decisions, Network, NetworkPredictor};
+use fusenav_data::{Predictor, SampleData, SampleRun};
+use fusenav_model::{decisions, NavOutput, Network, NetworkPredictor};
 
 use crate::batch::{TargetData, TargetTensors};
 use crate::config::LossWeights;
@@ -34,6 +34,19 @@ impl ValidationPredictor {
         }
     }
 
+    /// The decisions of `output`, its loss against `targets` counted.
+    fn scored(&mut self, output: NavOutput, targets: &[TargetData]) -> Vec<Decision> {
+        let total = losses(
+            &output,
+            &TargetTensors::new(targets, &self.device),
+            &self.weights,
+        )
+        .total;
+        self.loss_sum += f64::from(scalar(total)) * targets.len() as f64;
+        self.samples += targets.len();
+        decisions(output)
+    }
+
     /// Mean loss per sample over everything predicted so far.
     pub fn mean_loss(&self) -> Option<f64> {
         (self.samples > 0).then(|| self.loss_sum / self.samples as f64)
@@ -51,16 +64,19 @@ impl Predictor for ValidationPredictor {
 
     fn predict(&mut self, samples: &[SampleData]) -> Result<Vec<Decision>, String> {
         let inputs = self.predictor.inputs(samples)?;
-        let output = self.predictor.forward(&inputs)?;
+        let output = self.predictor.forward(&inputs, &[])?;
         let targets: Vec<TargetData> = samples.iter().map(TargetData::of).collect();
-        let total = losses(
-            &output,
-            &TargetTensors::new(&targets, &self.device),
-            &self.weights,
-        )
-        .total;
-        self.loss_sum += f64::from(scalar(total)) * samples.len() as f64;
-        self.samples += samples.len();
-        Ok(decisions(output))
+        Ok(self.scored(output, &targets))
+    }
+
+    fn predict_runs(&mut self, runs: &[SampleRun]) -> Result<Vec<Decision>, String> {
+        let (inputs, follows) = self.predictor.run_inputs(runs)?;
+        let output = self.predictor.forward(&inputs, &follows)?;
+        let targets: Vec<TargetData> = runs
+            .iter()
+            .flat_map(|run| &run.members)
+            .map(|m| TargetData::new(&m.targets, &m.bev))
+            .collect();
+        Ok(self.scored(output, &targets))
     }
 }
