@@ -5,8 +5,8 @@
 # with the registration, the network, the output) against the twin's
 # network alone; then an optimiser step of the training recipe at batch 16
 # (`fusenav model train-step`, `torch_twin.py --train-step`) in samples/s, of
-# single samples in both (the twin does not share frames between the windows
-# of consecutive samples, as the campaign's configs do).
+# single samples in both, and of runs of CONSECUTIVE (default 4) consecutive
+# samples whose windows share frames, as the campaign's configs train.
 #
 #   bench/compare.sh            # from anywhere; needs PyTorch for ${PYTHON:-python3}
 #   PYTHON=.venv/bin/python FUSENAV=target/release/fusenav bench/compare.sh
@@ -25,6 +25,7 @@ fusenav=${FUSENAV:-target/release/fusenav}
 threads=${THREADS:-2}
 sequence=${SEQUENCE:-../shared/kitti/raw/2011_09_26/2011_09_26_drive_unknown_sync}
 warmup=${WARMUP:-10}
+consecutive=${CONSECUTIVE:-4}
 
 if [ ! -x "$fusenav" ]; then
     echo "no $fusenav: build it first (cargo build --release)" >&2
@@ -56,25 +57,28 @@ if [ -z "$fusenav_fps" ]; then
     exit 1
 fi
 
-echo "== PyTorch twin, training step (bench/torch_twin.py --train-step, $threads threads)"
-torch_train_out=$("$python" bench/torch_twin.py --threads "$threads" --train-step)
-printf '%s\n' "$torch_train_out"
-torch_train_json=$(printf '%s\n' "$torch_train_out" | tail -n 1)
+# Training steps of single samples, then of runs, alternated between the two.
+train_json=()
+for runs_of in 1 "$consecutive"; do
+    echo "== PyTorch twin, training step (bench/torch_twin.py --train-step --consecutive $runs_of, $threads threads)"
+    out=$("$python" bench/torch_twin.py --threads "$threads" --train-step --consecutive "$runs_of")
+    printf '%s\n' "$out"
+    train_json+=("$(printf '%s\n' "$out" | tail -n 1)")
+    echo "== fusenav model train-step --consecutive $runs_of --threads $threads"
+    out=$("$fusenav" model train-step --consecutive "$runs_of" --threads "$threads")
+    printf '%s\n' "$out"
+    train_json+=("$(printf '%s\n' "$out" | tail -n 1)")
+done
 
-echo "== fusenav model train-step --consecutive 1 --threads $threads"
-fusenav_train_out=$("$fusenav" model train-step --consecutive 1 --threads "$threads")
-printf '%s\n' "$fusenav_train_out"
-fusenav_train_json=$(printf '%s\n' "$fusenav_train_out" | tail -n 1)
-
-"$python" - "$torch_json" "$fusenav_ms" "$fusenav_fps" "$torch_train_json" "$fusenav_train_json" <<'EOF'
+"$python" - "$torch_json" "$fusenav_ms" "$fusenav_fps" "${train_json[@]}" <<'EOF'
 import json
 import sys
 
 torch = json.loads(sys.argv[1])
 fusenav_ms = float(sys.argv[2])
 fusenav_fps = float(sys.argv[3])
-torch_train = json.loads(sys.argv[4])
-fusenav_train = json.loads(sys.argv[5])
+torch_single, fusenav_single, torch_train, fusenav_train = map(json.loads, sys.argv[4:8])
+single_ratio = fusenav_single["samples_per_s"] / torch_single["torch_train_samples_per_s"]
 train_ratio = fusenav_train["samples_per_s"] / torch_train["torch_train_samples_per_s"]
 torch_fps = 1e3 / torch["torch_ms_median"]
 print("== streaming step, batch 1")
@@ -85,9 +89,11 @@ print(f"fusenav / PyTorch: {fusenav_ms / torch['torch_ms_median']:.2f}")
 print("== end to end")
 print(f"fusenav run: {fusenav_fps:.1f} FPS; the PyTorch twin's network alone: {torch_fps:.1f} FPS; "
       f"ratio {fusenav_fps / torch_fps:.2f}")
-print(f"== training step, batch {fusenav_train['batch']}")
-print(f"fusenav: {fusenav_train['samples_per_s']:.2f} samples/s; PyTorch: "
-      f"{torch_train['torch_train_samples_per_s']:.2f} samples/s; ratio {train_ratio:.2f}")
+for name, f, t, ratio in [("single samples", fusenav_single, torch_single, single_ratio),
+                          (f"runs of {torch_train['consecutive']}", fusenav_train, torch_train, train_ratio)]:
+    print(f"== training step, batch {f['batch']}, {name}")
+    print(f"fusenav: {f['samples_per_s']:.2f} samples/s; PyTorch: "
+          f"{t['torch_train_samples_per_s']:.2f} samples/s; ratio {ratio:.2f}")
 print(json.dumps({
     "fusenav_ms_median": fusenav_ms,
     **torch,
@@ -95,8 +101,10 @@ print(json.dumps({
     "fusenav_end_to_end_fps": fusenav_fps,
     "torch_network_fps": round(torch_fps, 1),
     "ratio_end_to_end_fps_over_torch_network_fps": round(fusenav_fps / torch_fps, 3),
+    "train_consecutive": torch_train["consecutive"],
     "fusenav_train_samples_per_s": round(fusenav_train["samples_per_s"], 3),
     "torch_train_samples_per_s": torch_train["torch_train_samples_per_s"],
     "ratio_train_samples_per_s_fusenav_over_torch": round(train_ratio, 3),
+    "ratio_train_single_samples_per_s_fusenav_over_torch": round(single_ratio, 3),
 }))
 EOF

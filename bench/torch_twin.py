@@ -21,7 +21,7 @@ depend on the values.
 
 Run: `python bench/torch_twin.py` (from the repository root; any working
 directory does). It prints the parameter count, asserts that it equals the
-Rust model's 428,591, times the step with 2 threads under
+Rust model's 429,743, times the step with 2 threads under
 `torch.inference_mode()` (20 warm-up runs, then `--runs`, default 200) and
 prints a JSON line last:
 `{"torch_ms_median": ..., "torch_ms_p90": ..., "parameters": ..., "torch_version": ...}`.
@@ -50,7 +50,10 @@ the recipe's weights, backward, each parameter's gradient clipped to norm
 10 (burn's `GradientClippingConfig::Norm` clips tensor by tensor) and Adam
 with weight decay 1e-4. The batch repeats one random frame as fusenav's
 repeats one real window. JSON last: `{"torch_train_ms_median": ...,
-"torch_train_samples_per_s": ..., ...}`.
+"torch_train_samples_per_s": ..., ...}`. `--consecutive 4` makes the batch runs of 4
+consecutive samples whose windows share frames, as the campaign's configs train: each frame is
+encoded once (the T - 1 before each run without gradients, the current ones with), as
+`NavBatch::sharing_frames` does.
 
 Not replicated exactly (none of it changes the sizes or the work done in a
 way that matters for the timing):
@@ -125,7 +128,7 @@ MASKED_LOGIT = -1e4
 SCORE_FLOOR = 1e-6
 MIN_DEPTH_M = 0.1
 
-RUST_PARAMETERS = 429_711  # `fusenav model summary --variant full`: total
+RUST_PARAMETERS = 429_743  # `fusenav model summary --variant full`: total
 
 
 # --- blocks.rs ---------------------------------------------------------------
@@ -640,18 +643,37 @@ class FusionNet(nn.Module):
         points = self.points(frames)
         return self.fusion(image, points, frames)
 
-    def forward(self, current, history, batch, goal, prior):
-        """`FusionNet::forward`: current frames [B] with gradients, history [B * (T - 1)] without."""
+    def forward(self, current, history, batch, goal, prior, consecutive=1):
+        """`FusionNet::forward`: current frames [B] with gradients, the history frames without.
+
+        In runs of `consecutive` samples one frame apart (`NavBatch::sharing_frames`), a
+        sample's history frames are the current frames of the samples before it in its
+        run (reused, detached) and the T - 1 frames before the run: `history` holds those,
+        [B / consecutive * (T - 1)]; else [B * (T - 1)], each sample's own.
+        """
         fused = self.encode(current)
         with torch.no_grad():
             past = self.encode(history)
-        steps = history["images"].shape[0] // batch + 1
+        steps = TEMPORAL_STEPS
         d = fused["global"].shape[1]
         tokens = self.temporal.tokens(fused["bev"])
         n = tokens.shape[1]
-        globals_ = torch.cat([past["global"].reshape(batch, steps - 1, d), fused["global"].reshape(batch, 1, d)], 1)
+        past_tokens = self.temporal.tokens(past["bev"])
+        if consecutive > 1:
+            # Rows of [current detached, history] for each sample's history steps.
+            rows = []
+            for sample in range(batch):
+                run, j = divmod(sample, consecutive)
+                for k in range(j - (steps - 1), j):
+                    rows.append(run * consecutive + k if k >= 0 else batch + run * (steps - 1) + steps - 1 + k)
+            rows = torch.tensor(rows)
+            past_global = torch.cat([fused["global"].detach(), past["global"]], 0)[rows]
+            past_tokens = torch.cat([tokens.detach(), past_tokens], 0)[rows]
+        else:
+            past_global = past["global"]
+        globals_ = torch.cat([past_global.reshape(batch, steps - 1, d), fused["global"].reshape(batch, 1, d)], 1)
         all_tokens = torch.cat(
-            [self.temporal.tokens(past["bev"]).reshape(batch, steps - 1, n, d), tokens.reshape(batch, 1, n, d)], 1
+            [past_tokens.reshape(batch, steps - 1, n, d), tokens.reshape(batch, 1, n, d)], 1
         )
         context = self.temporal.window(globals_, all_tokens)
         head = self.head(fused["global"], context, goal, prior, fused["bev"])
@@ -769,8 +791,10 @@ def time_train_step(model, args):
     """Optimiser steps of the recipe at --batch samples of TEMPORAL_STEPS frames."""
     b = args.batch
     frame, _, _ = make_inputs()
+    runs = b // args.consecutive
+    assert runs * args.consecutive == b, "--batch must be a multiple of --consecutive"
     current = repeat_frames(frame, b)
-    history = repeat_frames(frame, b * (TEMPORAL_STEPS - 1))
+    history = repeat_frames(frame, runs * (TEMPORAL_STEPS - 1))
     goal = torch.tensor([[30.0, 2.0]]).repeat(b, 1)
     prior = {
         "motion": torch.tensor([[1.0, 0.0, 0.0, 0.0, 0.0, 0.01]]).repeat(b, 1),
@@ -793,7 +817,7 @@ def time_train_step(model, args):
 
     def step():
         optimizer.zero_grad(set_to_none=True)
-        head, reliability = model(current, history, b, goal, prior)
+        head, reliability = model(current, history, b, goal, prior, args.consecutive)
         loss = losses(head, reliability, targets)
         loss.backward()
         for p in params:
@@ -811,7 +835,8 @@ def time_train_step(model, args):
     times.sort()
     median = statistics.median(times)
     print(
-        f"optimiser step, batch {b} ({TEMPORAL_STEPS} frames a sample), {args.threads} threads, "
+        f"optimiser step, batch {b} ({TEMPORAL_STEPS} frames a sample, runs of {args.consecutive}), "
+        f"{args.threads} threads, "
         f"{args.train_runs} steps: median {median:.0f} ms, min {times[0]:.0f} ms; "
         f"{b * 1e3 / median:.2f} samples/s"
     )
@@ -821,6 +846,7 @@ def time_train_step(model, args):
                 "torch_train_ms_median": round(median, 1),
                 "torch_train_samples_per_s": round(b * 1e3 / median, 3),
                 "batch": b,
+                "consecutive": args.consecutive,
                 "torch_version": torch.__version__,
                 "threads": args.threads,
                 "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY", "default"),
@@ -847,6 +873,12 @@ def main():
     )
     parser.add_argument("--batch", type=int, default=16, help="samples a training step")
     parser.add_argument("--train-runs", type=int, default=10, help="timed training steps")
+    parser.add_argument(
+        "--consecutive",
+        type=int,
+        default=1,
+        help="training batches of runs of this many consecutive samples, sharing their frames",
+    )
     args = parser.parse_args()
     if args.runs < 100:
         parser.error("--runs must be at least 100")

@@ -157,7 +157,7 @@ fn model_summary_writes_the_memory_report() {
     );
     assert!(fs::read_to_string(dir.path().join("memory.md"))
         .unwrap()
-        .contains("| total (streaming step) | 429711 |"));
+        .contains("| total (streaming step) | 429743 |"));
     let chart = image::open(dir.path().join("memory.png")).unwrap();
     assert!(chart.width() > 100);
 }

@@ -225,7 +225,8 @@ pub fn summarize_variants(
         let config = FusionNetConfig::variant(v)
             .with_motion_history(Some(fusenav_model::prior::MOTIONS))
             .with_accelerated_base(Some(true))
-            .with_goal_arc_base(Some(true));
+            .with_goal_arc_base(Some(true))
+            .with_current_reliability();
         let started = std::time::Instant::now();
         let frame = FrameInput::from_sensors(
             Some(image),

@@ -4,7 +4,7 @@
 use burn::prelude::*;
 
 use crate::error::ModelError;
-use crate::fusion::FusionConfig;
+use crate::fusion::{FusionConfig, SCORE_SHARPNESS};
 use crate::head::HeadConfig;
 use crate::image_branch::ImageBranchConfig;
 use crate::point_branch::PointBranchConfig;
@@ -147,6 +147,15 @@ impl Variant {
 impl FusionNetConfig {
     pub fn variant(variant: Variant) -> Self {
         variant.apply(Self::new())
+    }
+
+    /// With the reliability options of every network created now; the
+    /// configs of older checkpoints lack them and keep their behaviour.
+    pub fn with_current_reliability(mut self) -> Self {
+        self.fusion.reliability.scaled_lidar_quality = Some(true);
+        self.fusion.reliability.lidar_roughness = Some(true);
+        self.fusion.score_sharpness = Some(SCORE_SHARPNESS);
+        self
     }
 
     /// The prior is LiDAR odometry: a camera-only model has none.

@@ -14,7 +14,6 @@ use crate::batch::NavBatch;
 use crate::checkpoint;
 use crate::config::{FusionNetConfig, Variant};
 use crate::error::ModelError;
-use crate::fusion::SCORE_SHARPNESS;
 use crate::model::FusionNet;
 use crate::output::{NavModel, NavOutput};
 use crate::prior::WaypointBase;
@@ -88,16 +87,14 @@ impl Network {
         Ok(match kind {
             ModelKind::Fusion => {
                 let variant = variant_named(variant)?;
-                let mut config = FusionNetConfig {
+                let config = FusionNetConfig {
                     motion_prior,
                     motion_history: Some(motion_history),
                     accelerated_base: Some(accelerated_base),
                     goal_arc_base: Some(goal_arc_base),
                     ..FusionNetConfig::variant(variant)
-                };
-                config.fusion.reliability.scaled_lidar_quality = Some(true);
-                config.fusion.reliability.lidar_roughness = Some(true);
-                config.fusion.score_sharpness = Some(SCORE_SHARPNESS);
+                }
+                .with_current_reliability();
                 Network::Fusion {
                     model: config.init(device)?,
                     config,
