@@ -10,6 +10,7 @@ use fusenav_data::corrupt::Corruption;
 use fusenav_data::loader::Loader;
 use fusenav_data::targets::pose_from_relative_vector;
 use fusenav_data::{SampleLabels, SampleRun, SampleSet};
+use fusenav_kitti::dataset::Sample;
 use fusenav_kitti::sidecar::FrameRecord;
 use fusenav_metrics::bev::{BevIou, BevIouSummary};
 use fusenav_metrics::navigation::{ade, fde, NavigationScores, NavigationSummary, NA_THRESHOLD_M};
@@ -219,12 +220,10 @@ fn corrupted_run(
     Ok((run, health))
 }
 
-/// The first `total` samples of `set` cut into runs of at most `longest`
-/// consecutive frames of a drive.
-fn runs_of(set: &SampleSet, total: usize, longest: usize) -> Vec<std::ops::Range<usize>> {
-    let samples = set.samples();
+/// `samples` cut into runs of at most `longest` consecutive frames of a drive.
+fn runs_of(samples: &[Sample], longest: usize) -> Vec<std::ops::Range<usize>> {
     let mut runs: Vec<std::ops::Range<usize>> = Vec::new();
-    for i in 0..total {
+    for i in 0..samples.len() {
         match runs.last_mut() {
             Some(run)
                 if run.len() < longest
@@ -256,7 +255,7 @@ pub fn evaluate(
     } else {
         options.consecutive.clamp(1, batch_size)
     };
-    let runs = runs_of(&set, total, longest);
+    let runs = runs_of(&set.samples()[..total], longest);
     // Runs in order, as many to a predictor call as its batch holds.
     let mut batches: Vec<usize> = Vec::new();
     let mut filled = batch_size;
@@ -418,4 +417,23 @@ fn score_motion(set: &SampleSet, frames: &mut [FrameResult]) -> Vec<SequenceOdom
         });
     }
     odometry
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn runs_hold_consecutive_frames_of_one_drive_and_at_most_the_longest() {
+        // Drive 0: frames 3..=9; drive 1: frames 3, 4, then 6, 7 (a frame left out).
+        let mut samples: Vec<Sample> = (3..=9).map(|frame| Sample { sequence: 0, frame }).collect();
+        samples.extend([3, 4, 6, 7].map(|frame| Sample { sequence: 1, frame }));
+        assert_eq!(runs_of(&samples, 4), [0..4, 4..7, 7..9, 9..11]);
+        assert_eq!(
+            runs_of(&samples, 1),
+            (0..11).map(|i| i..i + 1).collect::<Vec<_>>()
+        );
+        assert_eq!(runs_of(&samples[..2], 8), [0..2]);
+        assert!(runs_of(&[], 8).is_empty());
+    }
 }
