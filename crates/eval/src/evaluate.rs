@@ -433,7 +433,7 @@ mod tests {
             runs_of(&samples, 1),
             (0..11).map(|i| i..i + 1).collect::<Vec<_>>()
         );
-        assert_eq!(runs_of(&samples[..2], 8), [0..2]);
+        assert_eq!(runs_of(&samples[..2], 8), vec![0..2]);
         assert!(runs_of(&[], 8).is_empty());
     }
 }
