@@ -404,15 +404,11 @@ impl SampleSet {
                 } else {
                     self.labels(j)?
                 };
-                let tags = self.sequences[first.sequence]
-                    .tags
-                    .as_ref()
-                    .map(|tags| tags[frame].clone());
                 Ok(RunMember {
                     frame,
                     targets,
                     bev,
-                    tags,
+                    tags: self.tags(&self.samples[j]).cloned(),
                 })
             })
             .collect::<Result<_, KittiError>>()?;
@@ -500,7 +496,7 @@ impl SampleSet {
             history,
             targets,
             bev,
-            tags: data.tags.as_ref().map(|tags| tags[t].clone()),
+            tags: self.tags(&sample).cloned(),
             past_motion,
             registered_motion: None,
         })

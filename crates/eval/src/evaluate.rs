@@ -267,7 +267,7 @@ pub fn evaluate(
         filled += run.len();
         *batches.last_mut().expect("a batch was opened") += 1;
     }
-    let loader = {
+    let mut loader = {
         let (set, options) = (set.clone(), options.clone());
         let lookahead = 2 * batches.iter().max().copied().unwrap_or(1);
         Loader::spawn(
@@ -279,7 +279,6 @@ pub fn evaluate(
     };
     let name = predictor.name();
     let mut frames = Vec::with_capacity(total);
-    let mut loader = loader;
     for runs_in_batch in batches {
         let (batch, healths): (Vec<SampleRun>, Vec<Vec<[f32; 2]>>) = loader
             .by_ref()
