@@ -157,7 +157,14 @@ fn train_step(args: &TrainStepArgs, threads: usize) -> anyhow::Result<()> {
     let mut times = Vec::with_capacity(args.repeats);
     for i in 0..args.repeats + 2 {
         let started = std::time::Instant::now();
-        let (_, _, grads) = batch_gradients(&network, batch.clone(), &device, &[], &config.loss)?;
+        let (_, _, grads) = batch_gradients(
+            &network,
+            batch.clone(),
+            &device,
+            &[],
+            &config.loss,
+            config.recipe.trained_parameters,
+        )?;
         network = optimise(network, &mut optim, config.recipe.learning_rate, grads);
         if i >= 2 {
             times.push(started.elapsed().as_secs_f64() * 1e3);

@@ -120,6 +120,11 @@ impl FusionConfig {
 }
 
 impl CrossModalFusion {
+    /// The reliability scorers; None for fixed fusion or a single sensor.
+    pub fn reliability(&self) -> Option<&ReliabilityModule> {
+        self.reliability.as_ref()
+    }
+
     /// # Shapes
     /// branch outputs of `F` frames -> [`FusedFrame`] of `F` frames
     pub fn forward(

@@ -91,7 +91,7 @@ impl FrameInput {
 /// the scale step (what `image`'s `Triangle` does), by fast_image_resize's
 /// SIMD kernels, about ten times faster than `image::imageops::resize`
 /// (bench/README.md, Design measurements).
-fn resize_to_input(image: &RgbImage) -> Result<RgbImage, ModelError> {
+pub fn resize_to_input(image: &RgbImage) -> Result<RgbImage, ModelError> {
     use fast_image_resize::{images::ImageRef, FilterType, PixelType, ResizeAlg, ResizeOptions};
     let failed = |e: &dyn std::fmt::Display| ModelError::Image(e.to_string());
     let source = ImageRef::new(

@@ -133,6 +133,15 @@ impl Network {
         self.info().variant
     }
 
+    /// Whether the network scores each sensor's reliability (the adaptive
+    /// fusion of both sensors).
+    pub fn has_scorers(&self) -> bool {
+        match self {
+            Network::Fusion { model, .. } => model.fusion.reliability().is_some(),
+            Network::Transfuser { .. } => false,
+        }
+    }
+
     /// Whether the network reads the camera (every variant but LiDAR-only).
     pub fn reads_camera(&self) -> bool {
         match self {

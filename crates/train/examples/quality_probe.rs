@@ -2,8 +2,8 @@
 //! taught: for every `stride`-th validation sample of a training config and
 //! each corruption of the suite that acts on frames (severities 1, 3, 5), a
 //! tab-separated line of the measured (camera, LiDAR) health and the quality
-//! features of the window's last image and scan (the image as stored; the
-//! network measures its resized copy).
+//! features of the window's last image and scan (the image at the network's
+//! input size, as the network measures it).
 //!
 //! `cargo run --release -p fusenav-train --example quality_probe -- CONFIG [STRIDE]`
 
@@ -13,6 +13,7 @@ use fusenav_data::corrupt::Corruption;
 use fusenav_data::sample::open_from_config;
 use fusenav_kitti::dataset::Part;
 use fusenav_kitti::Observation;
+use fusenav_model::input::resize_to_input;
 use fusenav_points::pipeline::crop;
 use fusenav_points::{ImageQuality, LidarQuality, PreprocessConfig};
 use rand::SeedableRng;
@@ -58,7 +59,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 });
                 let last = sample.current();
                 let image = match &last.image {
-                    Observation::Present(image) => ImageQuality::measure(image).features().to_vec(),
+                    Observation::Present(image) => ImageQuality::measure(&resize_to_input(image)?)
+                        .features()
+                        .to_vec(),
                     _ => vec![],
                 };
                 let lidar = match &last.scan {

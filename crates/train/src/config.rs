@@ -129,6 +129,18 @@ pub struct Recipe {
     /// Use at most this many training / validation samples (quick runs).
     pub max_train_samples: Option<usize>,
     pub max_val_samples: Option<usize>,
+    /// Which parameters the optimiser moves: `all`, or `reliability`, the
+    /// reliability scorers alone (a calibration of a trained network towards
+    /// the known health, with the other loss weights at 0).
+    pub trained_parameters: TrainedParameters,
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrainedParameters {
+    #[default]
+    All,
+    Reliability,
 }
 
 impl Default for Recipe {
@@ -150,6 +162,7 @@ impl Default for Recipe {
             consecutive_samples: 1,
             max_train_samples: None,
             max_val_samples: None,
+            trained_parameters: TrainedParameters::All,
         }
     }
 }

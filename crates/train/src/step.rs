@@ -6,7 +6,7 @@ use burn::prelude::*;
 use fusenav_model::Network;
 
 use crate::batch::{split, Prepared, TargetTensors};
-use crate::config::LossWeights;
+use crate::config::{LossWeights, TrainedParameters};
 use crate::error::TrainError;
 use crate::loss::{losses, scalar, LOSS_PARTS};
 
@@ -44,6 +44,7 @@ pub fn batch_gradients(
     device: &Device,
     replicas: &[Device],
     weights: &LossWeights,
+    trained: TrainedParameters,
 ) -> Result<(f32, [f32; LOSS_PARTS], GradientsParams), TrainError> {
     let size = batch.len();
     let one = |network: &Network, batch: Vec<Prepared>, device: &Device| {
@@ -56,7 +57,8 @@ pub fn batch_gradients(
         );
         let value = scalar(loss.total.clone()) * share as f32;
         let parts = loss.parts.map(|p| scalar(p) * share as f32);
-        Ok::<_, TrainError>((value, parts, gradients(network, loss.total * share)))
+        let grads = gradients(network, loss.total * share, trained);
+        Ok::<_, TrainError>((value, parts, grads))
     };
     if replicas.is_empty() {
         return one(network, batch, device);
@@ -95,12 +97,20 @@ pub fn batch_gradients(
     Ok((value, parts, sum_gradients(network, grads, device)))
 }
 
-/// The gradients of `loss` (a function of the network's outputs) by parameter.
-fn gradients(network: &Network, loss: Tensor<1>) -> GradientsParams {
+/// The gradients of `loss` (a function of the network's outputs) by
+/// parameter, of the parameters trained.
+fn gradients(network: &Network, loss: Tensor<1>, trained: TrainedParameters) -> GradientsParams {
     let grads = loss.backward();
-    match network {
-        Network::Fusion { model, .. } => GradientsParams::from_grads(grads, model),
-        Network::Transfuser { model, .. } => GradientsParams::from_grads(grads, model),
+    match (network, trained) {
+        (Network::Fusion { model, .. }, TrainedParameters::Reliability) => {
+            match model.fusion.reliability() {
+                Some(scorers) => GradientsParams::from_grads(grads, scorers),
+                // `train` refuses a network without scorers.
+                None => GradientsParams::new(),
+            }
+        }
+        (Network::Fusion { model, .. }, _) => GradientsParams::from_grads(grads, model),
+        (Network::Transfuser { model, .. }, _) => GradientsParams::from_grads(grads, model),
     }
 }
 

@@ -28,7 +28,7 @@ use serde::Serialize;
 
 use crate::batch::{prepare_run, MotionCache, Prepared, MOTIONS_FILE};
 use crate::checkpoint::{load_checkpoint, replace_dir, save_checkpoint, EpochTotals, State};
-use crate::config::TrainConfig;
+use crate::config::{TrainConfig, TrainedParameters};
 use crate::error::{checkpoint, io, TrainError};
 use crate::log::{write_curves, write_metrics, EpochLog};
 use crate::loss::LOSS_PARTS;
@@ -240,6 +240,16 @@ pub fn train(
         };
         (network, new_optimizer(config), State::default())
     };
+    if recipe.trained_parameters == TrainedParameters::Reliability && !network.has_scorers() {
+        return Err(TrainError::Config {
+            path: options.run_dir.join("config.toml"),
+            what: format!(
+                "recipe.trained_parameters = \"reliability\" trains the reliability scorers \
+                 alone, and this {} network has none",
+                network.info().variant
+            ),
+        });
+    }
     // A sensor the network does not read is not loaded.
     let [train_set, val_set] = [train_set, val_set]
         .map(|set| Arc::new(set.reading(network.reads_camera(), network.reads_lidar())));
@@ -489,6 +499,7 @@ impl Run<'_> {
                 &self.device,
                 &self.replicas,
                 &self.config.loss,
+                recipe.trained_parameters,
             )?;
             if !value.is_finite() {
                 return Err(TrainError::NonFinite {

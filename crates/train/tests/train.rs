@@ -13,6 +13,7 @@ use fusenav_kitti::dataset::Part;
 use fusenav_model::prior::MOTIONS;
 use fusenav_model::{FusionNetConfig, NavSample, Network, Variant};
 use fusenav_train::batch::{prepare, Prepared};
+use fusenav_train::config::TrainedParameters;
 use fusenav_train::log::read_metrics;
 use fusenav_train::step::batch_gradients;
 use fusenav_train::TrainError;
@@ -303,29 +304,18 @@ fn data_parallel_training_splits_each_batch_over_the_devices() {
 fn data_parallel_gradients_are_the_weighted_sum_of_the_shares() {
     let (_guard, _dir, config) = tiny_run();
     let device = Device::flex().autodiff();
-    let mut net_config = FusionNetConfig::variant(Variant::Full).with_motion_history(Some(MOTIONS));
-    // No dropout masks: both paths differentiate the same function.
-    net_config.image.dropout = 0.0;
-    let network = Network::Fusion {
-        model: net_config.init(&device).unwrap(),
-        config: net_config.clone(),
-        variant: Variant::Full,
-    };
-    let set = SampleSet::open(&config.dataset, Part::Train).unwrap();
-    let preprocess = network.preprocess_config();
-    let batch: Vec<Prepared> = (0..4)
-        .map(|i| {
-            prepare(
-                &set.load(i).unwrap(),
-                net_config.temporal.steps,
-                &preprocess,
-            )
-            .unwrap()
-        })
-        .collect();
+    let (network, batch) = full_network_and_batch(&config, &device);
     let weights = &config.loss;
     let gradients = |batch: &[Prepared], replicas: &[Device]| {
-        batch_gradients(&network, batch.to_vec(), &device, replicas, weights).unwrap()
+        batch_gradients(
+            &network,
+            batch.to_vec(),
+            &device,
+            replicas,
+            weights,
+            Default::default(),
+        )
+        .unwrap()
     };
     let (loss, _, split) = gradients(&batch, &[Device::flex().autodiff()]);
     let (first_loss, _, first) = gradients(&batch[..2], &[]);
@@ -356,6 +346,100 @@ fn data_parallel_gradients_are_the_weighted_sum_of_the_shares() {
         compare.worst.0,
         compare.worst.1
     );
+}
+
+/// A freshly initialised full network without dropout (so that two
+/// forwards differentiate the same function) and a batch of 4 of the
+/// config's training samples prepared for it.
+fn full_network_and_batch(config: &TrainConfig, device: &Device) -> (Network, Vec<Prepared>) {
+    let mut net_config = FusionNetConfig::variant(Variant::Full).with_motion_history(Some(MOTIONS));
+    net_config.image.dropout = 0.0;
+    let network = Network::Fusion {
+        model: net_config.init(device).unwrap(),
+        config: net_config.clone(),
+        variant: Variant::Full,
+    };
+    let set = SampleSet::open(&config.dataset, Part::Train).unwrap();
+    let preprocess = network.preprocess_config();
+    let batch: Vec<Prepared> = (0..4)
+        .map(|i| {
+            prepare(
+                &set.load(i).unwrap(),
+                net_config.temporal.steps,
+                &preprocess,
+            )
+            .unwrap()
+        })
+        .collect();
+    (network, batch)
+}
+
+/// `trained_parameters = "reliability"` takes the gradients of the
+/// reliability scorers and of nothing else, and `train` refuses a network
+/// without scorers before its first step.
+#[test]
+fn training_the_reliability_alone_takes_only_the_scorers_gradients() {
+    let (_guard, dir, config) = tiny_run();
+    let device = Device::flex().autodiff();
+    let (network, batch) = full_network_and_batch(&config, &device);
+    let Network::Fusion { model, .. } = &network else {
+        unreachable!()
+    };
+    let with_gradients = |trained: TrainedParameters| {
+        let (_, _, grads) =
+            batch_gradients(&network, batch.clone(), &device, &[], &config.loss, trained).unwrap();
+        let mut ids = ParamIds::having(grads);
+        model.visit(&mut ids);
+        ids.ids
+    };
+    let mut scorers = ParamIds::default();
+    model.fusion.reliability().unwrap().visit(&mut scorers);
+    assert!(scorers.ids.len() >= 8, "{:?}", scorers.ids);
+    assert_eq!(with_gradients(TrainedParameters::Reliability), scorers.ids);
+    assert!(with_gradients(TrainedParameters::All).len() > 10 * scorers.ids.len());
+
+    let mut fixed = config.clone();
+    fixed.model.variant = "fixed-fusion".into();
+    fixed.recipe.trained_parameters = TrainedParameters::Reliability;
+    let error = train(
+        &fixed,
+        &options(&dir.path().join("fixed"), false, None),
+        &mut |_| {},
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        error.contains("config.toml") && error.contains("fixed-fusion network has none"),
+        "{error}"
+    );
+}
+
+/// The parameters a module holds (with a gradient in `grads`, where given).
+#[derive(Default)]
+struct ParamIds {
+    grads: Option<GradientsParams>,
+    ids: Vec<String>,
+}
+
+impl ParamIds {
+    fn having(grads: GradientsParams) -> Self {
+        Self {
+            grads: Some(grads),
+            ids: Vec::new(),
+        }
+    }
+}
+
+impl ModuleVisitor for ParamIds {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        let held = self
+            .grads
+            .as_ref()
+            .is_none_or(|g| g.get::<D>(param.id).is_some());
+        if held {
+            self.ids.push(param.id.to_string());
+        }
+    }
 }
 
 /// Per parameter: the largest difference between the split gradient and
