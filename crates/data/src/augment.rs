@@ -189,6 +189,15 @@ impl Augmentation {
         }
     }
 
+    /// The share of each scan's returns the dropout keeps (1 without it): the
+    /// LiDAR's health is the share of its returns still true, so a thinned
+    /// clean scan is as healthy as the point reduction that keeps as many.
+    /// Labelled 1, the scans thinned by up to a fifth taught the scorer that
+    /// the returns a fog takes do not matter.
+    pub fn lidar_health_factor(&self) -> f32 {
+        self.keep.map_or(1.0, |keep| keep as f32)
+    }
+
     /// Applies the augmentation to a run's frames (its span) once, and moves
     /// each of its samples' targets and BEV grid as the frames.
     pub fn apply_to_run(&self, run: &mut SampleRun, rng: &mut impl Rng) {

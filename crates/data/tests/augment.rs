@@ -3,7 +3,9 @@
 
 use fusenav_core::se3::exp;
 use fusenav_core::{ImageSize, Pose, Projection};
-use fusenav_data::augment::{augment, corrupt, flip, rotate_about_z, scale, AugmentConfig};
+use fusenav_data::augment::{
+    augment, corrupt, flip, rotate_about_z, scale, AugmentConfig, Augmentation,
+};
 use fusenav_data::corrupt::{Corruption, Target};
 use fusenav_data::targets::targets_at;
 use fusenav_data::{Command, FrameData, SampleData};
@@ -425,4 +427,44 @@ fn noise_spares_the_scans_before_the_window_only_where_the_motion_is_registered(
             "the scan before the window is read only to register the motion"
         );
     }
+}
+
+/// The LiDAR health factor of a drawn augmentation is the share of the
+/// returns its dropout keeps (1 without a dropout), as the point reduction
+/// corruption's health is the share it keeps.
+#[test]
+fn the_dropout_lowers_the_lidar_health_by_the_share_it_keeps() {
+    let thinning = AugmentConfig {
+        dropout_prob: 1.0,
+        max_dropout: 0.5,
+        ..AugmentConfig::none()
+    };
+    let original = sample(0.0);
+    let count = |s: &SampleData| match &s.history[0].scan {
+        Observation::Present(scan) => scan.points.len() as f32,
+        _ => panic!("the frame has its scan"),
+    };
+    let mut factors = Vec::new();
+    for seed in 0..20 {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let augmentation = Augmentation::draw(&thinning, &mut rng);
+        let mut s = original.clone();
+        augmentation.apply(&mut s, &mut rng);
+        let factor = augmentation.lidar_health_factor();
+        let kept = count(&s) / count(&original);
+        // 400 returns, each kept with that probability: within 4 sigma.
+        let sigma = (factor * (1.0 - factor) / 400.0).sqrt();
+        assert!(
+            (kept - factor).abs() <= 4.0 * sigma + 1e-6,
+            "{kept} vs {factor}"
+        );
+        factors.push(factor);
+    }
+    assert!(factors.iter().all(|f| (0.5..=1.0).contains(f)));
+    assert!(factors.iter().any(|&f| f < 0.8), "{factors:?}");
+    let untouched = Augmentation::draw(
+        &AugmentConfig::none(),
+        &mut rand_chacha::ChaCha8Rng::seed_from_u64(0),
+    );
+    assert_eq!(untouched.lidar_health_factor(), 1.0);
 }

@@ -419,10 +419,12 @@ impl Run<'_> {
                             .wrapping_mul(0x9E37_79B9_7F4A_7C15),
                     )
                 };
-                let health = corrupt(&mut samples.span, &augment_config, &mut draws(1, first));
+                let mut health = corrupt(&mut samples.span, &augment_config, &mut draws(1, first));
                 let mut rng = draws(2, first);
                 let augmentation = Augmentation::draw(&augment_config, &mut rng);
                 augmentation.apply_to_run(&mut samples, &mut rng);
+                let kept = augmentation.lidar_health_factor();
+                health.iter_mut().for_each(|h| h[1] *= kept);
                 let mut prepared = prepare_run(&samples, &health, steps, &preprocess)
                     .map_err(|e| e.to_string())?;
                 let dropout = augment_config.prior_dropout_prob.clamp(0.0, 1.0);
