@@ -181,7 +181,7 @@ impl Iterator for EpochSamples {
 }
 
 /// The saved network of `dir`, refused unless it is the kind and variant
-/// that `config` trains.
+/// that `config` trains (any variant for a calibration of the scorers).
 fn initial_weights(
     dir: &Path,
     config: &TrainConfig,
@@ -190,8 +190,10 @@ fn initial_weights(
     let network = Network::load(dir, device)?;
     let info = network.info();
     let model = &config.model;
-    let same_variant =
-        model.kind == fusenav_model::ModelKind::Transfuser || info.variant == model.variant;
+    // A calibration of the scorers takes the saved network whatever its variant.
+    let same_variant = model.kind == fusenav_model::ModelKind::Transfuser
+        || info.variant == model.variant
+        || config.recipe.trained_parameters == TrainedParameters::Reliability;
     if info.kind != model.kind || !same_variant {
         return Err(checkpoint(
             dir,

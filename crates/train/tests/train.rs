@@ -230,6 +230,20 @@ fn a_fine_tune_starts_a_fresh_run_from_the_saved_weights() {
         text.contains("checkpoints/best") && text.contains("Transfuser"),
         "{text}"
     );
+
+    // A calibration of the scorers takes the saved network whatever variant
+    // the config names: the run's network is the saved full one.
+    config.model.kind = fusenav_model::ModelKind::Fusion;
+    config.model.variant = "no-temporal".into();
+    config.recipe.trained_parameters = TrainedParameters::Reliability;
+    let calibrated = train(&config, &from("calibrated", Some(&best)), &mut |_| {}).unwrap();
+    assert_eq!(calibrated.history.len(), 1);
+    let saved = Network::load(
+        &dir.path().join("calibrated/checkpoints/best"),
+        &Device::flex(),
+    )
+    .unwrap();
+    assert_eq!(saved.info().variant, "full");
 }
 
 #[test]
