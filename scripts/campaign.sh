@@ -15,20 +15,28 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bin=${FUSENAV:-target/release/fusenav}
 
-# name, config, seed; the full model three times for the spread over seeds.
-# The first full model first: it is the shipped one, and its fusion weights
-# show whether the reliability scoring works before the other runs use it.
+# name, config, seed[, from]; the full model three times for the spread
+# over seeds. The first full model first: it is the shipped one, and its
+# fusion weights show whether the reliability scoring works before the other
+# runs use it. An entry with `from` starts from that run's best epoch: the
+# calibration of a network's reliability scorers (configs/calibrate_reliability.toml).
 queue=(
   "full-seed2024 train_full 2024"
   "lidar-only train_lidar_only 2024"
+  "full-seed2024-calibrated calibrate_reliability 2024 full-seed2024"
   "camera-only train_camera_only 2024"
   "transfuser train_transfuser 2024"
   "full-seed1 train_full 1"
+  "full-seed1-calibrated calibrate_reliability 1 full-seed1"
   "full-seed2 train_full 2"
+  "full-seed2-calibrated calibrate_reliability 2 full-seed2"
   "no-transformer train_no_transformer 2024"
+  "no-transformer-calibrated calibrate_reliability 2024 no-transformer"
   "plain-pointnet train_plain_pointnet 2024"
+  "plain-pointnet-calibrated calibrate_reliability 2024 plain-pointnet"
   "fixed-fusion train_fixed_fusion 2024"
   "no-temporal train_no_temporal 2024"
+  "no-temporal-calibrated calibrate_reliability 2024 no-temporal"
 )
 model_files=(config.json model.bpk network.json)
 
@@ -48,7 +56,7 @@ train() {
   flock -n 9 || { echo "a campaign is already training (runs/campaign.lock)" >&2; exit 1; }
   [ -x "$bin" ] || cargo build --release --locked
   for entry in "${queue[@]}"; do
-    read -r name config seed <<<"$entry"
+    read -r name config seed from <<<"$entry"
     local run=runs/$name
     if [ ! -d "$run/checkpoints/last" ] && [ -d "models/$name/resume" ]; then
       mkdir -p "$run/checkpoints"
@@ -70,17 +78,23 @@ train() {
     if [ ! -f "$run/motions.json" ] && [ -n "$motions" ]; then
       mkdir -p "$run" && cp "$motions" "$run/motions.json"
     fi
-    local resume=()
-    [ -d "$run/checkpoints/last" ] && resume=(--resume)
+    local start=()
+    if [ -d "$run/checkpoints/last" ]; then
+      start=(--resume)
+    elif [ -n "$from" ]; then
+      local init=runs/$from/checkpoints/best
+      [ -d "$init" ] || init=models/$from
+      start=(--init-from "$init")
+    fi
     echo "$(date -u +%FT%TZ) $name: training" >&2
-    "$bin" train --config "configs/$config.toml" --run "$run" --seed "$seed" "${resume[@]}" \
+    "$bin" train --config "configs/$config.toml" --run "$run" --seed "$seed" "${start[@]}" \
       >>"$run.log" 2>&1
   done
 }
 
 keep() {
   for entry in "${queue[@]}"; do
-    read -r name _ _ <<<"$entry"
+    read -r name _ _ _ <<<"$entry"
     local run=runs/$name model=models/$name
     [ -d "$run/checkpoints/last" ] || continue
     mkdir -p "$model"
