@@ -131,7 +131,8 @@ pub struct Recipe {
     pub max_val_samples: Option<usize>,
     /// Which parameters the optimiser moves: `all`, or `reliability`, the
     /// reliability scorers alone (a calibration of a trained network towards
-    /// the known health, with the other loss weights at 0).
+    /// the known health, with the other loss weights at 0; the batch norms'
+    /// running statistics still follow its samples).
     pub trained_parameters: TrainedParameters,
 }
 
