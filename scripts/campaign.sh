@@ -7,8 +7,9 @@
 #
 #   scripts/campaign.sh [train]   train the queue in order, skipping finished runs
 #   scripts/campaign.sh keep      copy each run's best epoch to models/NAME with its
-#                                 metrics.jsonl and curves.png, and an unfinished
-#                                 run's last checkpoint to models/NAME/resume
+#                                 metrics.jsonl and curves.png, and a finished run's
+#                                 last state.json (so a fresh machine skips it) or
+#                                 an unfinished run's last checkpoint to models/NAME/resume
 #
 # FUSENAV names the binary (default target/release/fusenav).
 set -euo pipefail
@@ -40,14 +41,20 @@ queue=(
 )
 model_files=(config.json model.bpk network.json)
 
-# True when the run at $1 has trained every epoch of its budget.
-finished() {
-  local state=$1/checkpoints/last/state.json config=$1/config.toml
+# True when the checkpoint state $1 has trained every epoch of the budget
+# of the run config $2.
+trained_all() {
+  local state=$1 config=$2
   [ -f "$state" ] && [ -f "$config" ] || return 1
   local next max
   next=$(grep -o '"next_epoch": *[0-9]*' "$state" | grep -o '[0-9]*$')
   max=$(grep -o '^max_epochs = [0-9]*' "$config" | grep -o '[0-9]*$')
   [ "$next" -ge "$max" ] && ! grep -q '"epoch_in_progress": *{' "$state"
+}
+
+# True when the run at $1 has trained every epoch of its budget.
+finished() {
+  trained_all "$1/checkpoints/last/state.json" "$1/config.toml"
 }
 
 train() {
@@ -58,6 +65,10 @@ train() {
   for entry in "${queue[@]}"; do
     read -r name config seed from <<<"$entry"
     local run=runs/$name
+    # On a fresh machine, a run that `keep` saw finished is done.
+    if [ ! -d "$run" ] && trained_all "models/$name/state.json" "configs/$config.toml"; then
+      continue
+    fi
     if [ ! -d "$run/checkpoints/last" ] && [ -d "models/$name/resume" ]; then
       mkdir -p "$run/checkpoints"
       cp -r "models/$name/resume" "$run/checkpoints/last"
@@ -103,8 +114,10 @@ keep() {
       for f in "${model_files[@]}"; do cp "$run/checkpoints/best/$f" "$model/"; done
       cp "$run/metrics.jsonl" "$run/curves.png" "$model/"
     fi
-    rm -rf "$model/resume"
-    if ! finished "$run"; then
+    rm -rf "$model/resume" "$model/state.json"
+    if finished "$run"; then
+      cp "$run/checkpoints/last/state.json" "$model/"
+    else
       # A training beside may swap a new checkpoint in meanwhile: copy again
       # until one checkpoint came over whole.
       local last=$run/checkpoints/last
