@@ -91,6 +91,35 @@ impl FusionNet {
         )
     }
 
+    /// The reliability scorers' logits and the sensors' presence at each
+    /// sample's current frame, the branches run in validation mode (their
+    /// batch norms on the running statistics, no graph): the scorers'
+    /// parameters are the only ones the logits depend on, a calibration's
+    /// step costs the branches' inference alone. None without scorers.
+    ///
+    /// # Shapes
+    /// `B` samples -> (`[B, 2]` camera, LiDAR logits, `[B, 2]` presence)
+    pub fn current_reliability_logits(&self, batch: &NavBatch) -> Option<(Tensor<2>, Tensor<2>)> {
+        let scorers = self.fusion.reliability()?;
+        let frames = batch.step(batch.steps - 1);
+        let image = self.image.as_ref()?.valid().forward(frames.images.clone());
+        let points = self.points.as_ref()?.valid().forward(&frames);
+        let constant = |t: Tensor<2>| t.without_autodiff().autodiff();
+        let logits = Tensor::stack(
+            vec![
+                scorers
+                    .camera
+                    .logit(frames.image_quality.clone(), constant(image.global)),
+                scorers
+                    .lidar
+                    .logit(frames.lidar_quality.clone(), constant(points.global)),
+            ],
+            1,
+        );
+        let presence = Tensor::stack::<2>(vec![frames.image_present, frames.lidar_present], 1);
+        Some((logits, presence))
+    }
+
     /// [`FusionNet::encode`] without recording gradients (layers keep their
     /// training behaviour). Call it after a tracked `encode`: that forward
     /// initialises burn's lazy parameters, which `no_grad` on a clone would

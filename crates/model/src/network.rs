@@ -180,6 +180,14 @@ impl Network {
         }
     }
 
+    /// [`FusionNet::current_reliability_logits`]; None without scorers.
+    pub fn current_reliability_logits(&self, batch: &NavBatch) -> Option<(Tensor<2>, Tensor<2>)> {
+        match self {
+            Network::Fusion { model, .. } => model.current_reliability_logits(batch),
+            Network::Transfuser { .. } => None,
+        }
+    }
+
     pub fn num_params(&self) -> usize {
         match self {
             Network::Fusion { model, .. } => model.num_params(),

@@ -142,7 +142,11 @@ fn waypoint_l1(
 ///
 /// # Shapes
 /// `logits [B, 2]`, `health [B, 2]`, `present [B, 2]` -> `[1]`
-fn reliability_divergence(logits: Tensor<2>, health: Tensor<2>, present: Tensor<2>) -> Tensor<1> {
+pub(crate) fn reliability_divergence(
+    logits: Tensor<2>,
+    health: Tensor<2>,
+    present: Tensor<2>,
+) -> Tensor<1> {
     // Cross-entropy with logits, in the form that does not overflow.
     let cross_entropy = logits.clone().clamp_min(0.0) - logits.clone() * health.clone()
         + (-logits.abs()).exp().log1p();

@@ -8,7 +8,7 @@ use fusenav_model::Network;
 use crate::batch::{split, Prepared, TargetTensors};
 use crate::config::{LossWeights, TrainedParameters};
 use crate::error::TrainError;
-use crate::loss::{losses, scalar, LOSS_PARTS};
+use crate::loss::{losses, reliability_divergence, scalar, Losses, LOSS_PARTS};
 
 /// One optimiser step on `network`.
 pub fn optimise(
@@ -50,11 +50,11 @@ pub fn batch_gradients(
     let one = |network: &Network, batch: Vec<Prepared>, device: &Device| {
         let share = batch.len() as f64 / size as f64;
         let (nav, targets) = split(batch, device)?;
-        let loss = losses(
-            &network.forward(&nav),
-            &TargetTensors::new(&targets, device),
-            weights,
-        );
+        let targets = TargetTensors::new(&targets, device);
+        let loss = match trained {
+            TrainedParameters::All => losses(&network.forward(&nav), &targets, weights),
+            TrainedParameters::Reliability => calibration_loss(network, &nav, &targets, weights)?,
+        };
         let value = scalar(loss.total.clone()) * share as f32;
         let parts = loss.parts.map(|p| scalar(p) * share as f32);
         let grads = gradients(network, loss.total * share, trained);
@@ -95,6 +95,25 @@ pub fn batch_gradients(
         grads.push(g);
     }
     Ok((value, parts, sum_gradients(network, grads, device)))
+}
+
+/// A calibration's loss: the divergence of the current frames' scores from
+/// the health, the branches frozen; the other parts are 0.
+fn calibration_loss(
+    network: &Network,
+    nav: &fusenav_model::NavBatch,
+    targets: &TargetTensors,
+    weights: &LossWeights,
+) -> Result<Losses, TrainError> {
+    let (logits, presence) = network
+        .current_reliability_logits(nav)
+        .ok_or_else(|| TrainError::Sample("the network has no reliability scorers".into()))?;
+    let divergence = reliability_divergence(logits, targets.health.clone(), presence);
+    let zero = || divergence.zeros_like();
+    Ok(Losses {
+        total: divergence.clone() * weights.reliability,
+        parts: [zero(), zero(), zero(), zero(), zero(), divergence],
+    })
 }
 
 /// The gradients of `loss` (a function of the network's outputs) by

@@ -232,7 +232,9 @@ fn a_fine_tune_starts_a_fresh_run_from_the_saved_weights() {
     );
 
     // A calibration of the scorers takes the saved network whatever variant
-    // the config names: the run's network is the saved full one.
+    // the config names: the run's network is the saved full one. At a rate
+    // of 0 it is the saved one: the frozen branches' batch norms kept their
+    // running statistics.
     config.model.kind = fusenav_model::ModelKind::Fusion;
     config.model.variant = "no-temporal".into();
     config.recipe.trained_parameters = TrainedParameters::Reliability;
@@ -244,6 +246,19 @@ fn a_fine_tune_starts_a_fresh_run_from_the_saved_weights() {
     )
     .unwrap();
     assert_eq!(saved.info().variant, "full");
+    // Inference on the batch norms' running statistics: the same plan.
+    let plan = |dir: &std::path::Path| {
+        let network = Network::load(dir, &Device::flex()).unwrap();
+        let (_, batch) = full_network_and_batch(&config, &Device::flex());
+        let (nav, _) = fusenav_train::batch::split(batch, &Device::flex()).unwrap();
+        let waypoints = network.forward(&nav).waypoints;
+        waypoints.into_data().try_to_vec::<f32>().unwrap()
+    };
+    assert_eq!(
+        plan(&dir.path().join("calibrated/checkpoints/best")),
+        plan(&best),
+        "the calibration at a rate of 0 changed the network"
+    );
 }
 
 #[test]
