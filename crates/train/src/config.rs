@@ -130,9 +130,9 @@ pub struct Recipe {
     pub max_train_samples: Option<usize>,
     pub max_val_samples: Option<usize>,
     /// Which parameters the optimiser moves: `all`, or `reliability`, the
-    /// reliability scorers alone (a calibration of a trained network towards
-    /// the known health, with the other loss weights at 0; the batch norms'
-    /// running statistics still follow its samples).
+    /// reliability scorers alone, the branches frozen in validation mode (a
+    /// calibration of a trained network towards the known health; set the
+    /// other loss weights to 0 so that the validation loss is the same).
     pub trained_parameters: TrainedParameters,
 }
 

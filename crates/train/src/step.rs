@@ -57,7 +57,7 @@ pub fn batch_gradients(
         };
         let value = scalar(loss.total.clone()) * share as f32;
         let parts = loss.parts.map(|p| scalar(p) * share as f32);
-        let grads = gradients(network, loss.total * share, trained);
+        let grads = gradients(network, loss.total * share);
         Ok::<_, TrainError>((value, parts, grads))
     };
     if replicas.is_empty() {
@@ -117,19 +117,12 @@ fn calibration_loss(
 }
 
 /// The gradients of `loss` (a function of the network's outputs) by
-/// parameter, of the parameters trained.
-fn gradients(network: &Network, loss: Tensor<1>, trained: TrainedParameters) -> GradientsParams {
+/// parameter: those it depends on (a calibration's, the scorers' alone).
+fn gradients(network: &Network, loss: Tensor<1>) -> GradientsParams {
     let grads = loss.backward();
-    match (network, trained) {
-        (Network::Fusion { model, .. }, TrainedParameters::Reliability) => {
-            match model.fusion.reliability() {
-                Some(scorers) => GradientsParams::from_grads(grads, scorers),
-                // `train` refuses a network without scorers.
-                None => GradientsParams::new(),
-            }
-        }
-        (Network::Fusion { model, .. }, _) => GradientsParams::from_grads(grads, model),
-        (Network::Transfuser { model, .. }, _) => GradientsParams::from_grads(grads, model),
+    match network {
+        Network::Fusion { model, .. } => GradientsParams::from_grads(grads, model),
+        Network::Transfuser { model, .. } => GradientsParams::from_grads(grads, model),
     }
 }
 
