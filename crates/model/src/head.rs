@@ -6,10 +6,9 @@
 //!
 //! With a motion prior (LiDAR registration of the last two scans), the
 //! waypoints are its constant-velocity extrapolation plus a learned
-//! correction, and the relative pose is the prior plus a small learned
-//! correction: the network learns where the driver deviates from keeping
-//! speed and heading, not the metric motion itself, which global features
-//! of one frame cannot resolve to centimetres.
+//! correction, and the relative pose is the prior: the network learns where
+//! the driver deviates from keeping speed and heading, not the metric motion
+//! itself, which global features of one frame cannot resolve to centimetres.
 
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::interpolate::{Interpolate2d, Interpolate2dConfig};

@@ -15,12 +15,6 @@ use fusenav_points::{register_scans, RegistrationConfig};
 /// waypoint step without a prior, of a correction to it with one.
 const WAYPOINT_STEP_M: f32 = 2.0;
 const WAYPOINT_CORRECTION_M: f32 = 0.5;
-/// The scale of the head's correction to each component of the prior's
-/// relative pose: 0.1 m on the translation, none on the rotation, which is
-/// kept as registered: the scan registration's turn is unbiased to a tenth
-/// of a milliradian a frame, while a learned rotation correction of a
-/// milliradian's bias drifts the odometry by metres in 100 m.
-const POSE_CORRECTION: [f32; POSE_DOF] = [0.1, 0.1, 0.1, 0.0, 0.0, 0.0];
 /// Scales of the prior as a head input: about a frame's travel and turn.
 const PRIOR_TRANSLATION_M: f32 = 2.0;
 const PRIOR_ROTATION_RAD: f32 = 0.05;
@@ -323,16 +317,17 @@ pub fn waypoints_on_prior(
     }
 }
 
-/// The relative pose from the head's output `[B, 6]`: where there is a
-/// prior, its rotation and its translation plus a small correction; the
-/// output itself where not.
+/// The relative pose from the head's output `[B, 6]`: the prior as
+/// registered where there is one, the output where not. A learned
+/// correction of the registration's translation fitted the generated
+/// scans' error and overshot real ones by 4 % (docs/network.md, "The
+/// relative pose"); a learned rotation's bias of a milliradian a frame
+/// drifts the odometry by metres in 100 m.
 pub fn pose_on_prior(output: Tensor<2>, prior: Option<&PriorTensors>) -> Tensor<2> {
     match prior {
         Some(prior) => {
-            let correction =
-                Tensor::<1>::from_floats(POSE_CORRECTION, &output.device()).unsqueeze();
-            let scale = prior.present.clone() * (correction - 1.0) + 1.0;
-            prior.motion.clone() + output * scale
+            let absent = prior.present.clone().neg() + 1.0;
+            prior.motion.clone() + output * absent
         }
         None => output,
     }

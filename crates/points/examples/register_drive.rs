@@ -44,11 +44,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ("range 80 m", setting(80.0, 1.0, 1.5)),
         ("voxels 0.5 / 1.0 m", setting(40.0, 0.5, 1.0)),
         ("range 80 m, voxels 0.5 / 1.0 m", setting(80.0, 0.5, 1.0)),
+        ("range 80 m, voxels 0.25 / 1.5 m", setting(80.0, 0.25, 1.5)),
+        ("range 80 m, voxels 0.25 / 1.0 m", setting(80.0, 0.25, 1.0)),
+        ("range 80 m, voxels 0.1 / 1.0 m", setting(80.0, 0.1, 1.0)),
     ];
     println!("{drive}, {frames} frames");
     for (name, config) in settings {
         let mut odometry = ScanOdometry::new(config);
         let (mut pose, mut path, mut error_m, mut registered) = (Pose::identity(), 0.0, 0.0, 0);
+        // KISS-ICP's first registration starts from no motion and falls
+        // short: bench/kiss_icp_compare.py compares from frame 1 as well.
+        let mut path_from_1 = 0.0;
         let start = Instant::now();
         for (i, scan) in scans.iter().enumerate() {
             let Observation::Present(scan) = scan else {
@@ -58,6 +64,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 continue;
             };
             path += motion.translation.vector.norm();
+            if i >= 2 {
+                path_from_1 += motion.translation.vector.norm();
+            }
             pose *= motion;
             if let Some(truth) = &truth {
                 let true_motion = relative(&truth[i - 1], &truth[i]);
@@ -67,7 +76,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         let per_scan_ms = start.elapsed().as_secs_f64() * 1e3 / frames as f64;
         let heading = yaw(&pose).to_degrees();
-        print!("{name:32} path {path:.3} m, heading {heading:+.3} deg, {per_scan_ms:.1} ms a scan");
+        print!(
+            "{name:32} path {path:.3} m ({path_from_1:.3} from frame 1), heading {heading:+.3} deg, \
+             {per_scan_ms:.1} ms a scan"
+        );
         if let Some(truth) = &truth {
             let true_heading = yaw(&relative(&truth[0], &truth[frames - 1])).to_degrees();
             let mean_mm = 1e3 * error_m / registered.max(1) as f64;

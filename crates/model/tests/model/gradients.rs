@@ -4,7 +4,8 @@
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::prelude::*;
 use burn::tensor::Gradients;
-use fusenav_model::{NavOutput, TransFuserConfig};
+use fusenav_model::prior::MOTIONS;
+use fusenav_model::{FusionNetConfig, NavBatch, NavOutput, TransFuserConfig};
 
 use crate::common;
 
@@ -69,11 +70,21 @@ fn assert_all_trained<M: Module>(model: &M, grads: &Gradients) {
     assert!(missing.is_empty(), "no gradient: {missing:?}");
 }
 
+/// Two samples, the second without its motion prior (as the training's
+/// prior dropout leaves some): the head's pose is learned only where the
+/// registration gives none.
+fn batch_with_a_prior_missing(config: &FusionNetConfig, steps: usize, device: &Device) -> NavBatch {
+    let with_prior = common::sample(config, steps);
+    let mut without = common::sample(config, steps);
+    without.motions = [None; MOTIONS];
+    NavBatch::from_samples(&[with_prior, without], device).unwrap()
+}
+
 #[test]
 fn every_parameter_of_the_full_model_gets_a_gradient() {
     let device = Device::flex().autodiff();
     let config = common::small_config();
-    let batch = common::batch(&config, 2, 2, &device);
+    let batch = batch_with_a_prior_missing(&config, 2, &device);
     let model = config.init(&device).unwrap();
     let grads = loss(&model.forward(&batch)).backward();
     assert_all_trained(&model, &grads);
@@ -82,7 +93,7 @@ fn every_parameter_of_the_full_model_gets_a_gradient() {
 #[test]
 fn every_parameter_of_the_peer_gets_a_gradient() {
     let device = Device::flex().autodiff();
-    let batch = common::batch(&common::small_config(), 2, 1, &device);
+    let batch = batch_with_a_prior_missing(&common::small_config(), 1, &device);
     let model = TransFuserConfig::new().init(&device);
     let grads = loss(&model.forward(&batch)).backward();
     assert_all_trained(&model, &grads);

@@ -187,11 +187,10 @@ fn models_with_lidar_read_the_prior_and_camera_only_does_not() {
     }
 }
 
-/// Where a scan registers, the relative pose keeps the registration's
-/// rotation and corrects its translation by a little; where none does, the
-/// head's output is the pose.
+/// Where a scan registers, the relative pose is the registration's; where
+/// none does, the head's output is the pose.
 #[test]
-fn the_relative_pose_keeps_the_registered_rotation() {
+fn the_relative_pose_is_the_registered_one_where_there_is_one() {
     let device = Device::flex();
     let config = common::small_config();
     let registered = [1.2, 0.05, -0.01, 0.002, -0.001, -0.02];
@@ -202,14 +201,7 @@ fn the_relative_pose_keeps_the_registered_rotation() {
     let batch = NavBatch::from_samples(&[with_prior, without], &device).unwrap();
     let model = Variant::Full.apply(config).init(&device).unwrap();
     let pose = common::values(model.forward(&batch).relative_pose);
-    for j in 3..6 {
-        assert_eq!(pose[j], registered[j], "rotation {j}: {pose:?}");
-    }
-    let moved: f32 = (0..3).map(|j| (pose[j] - registered[j]).abs()).sum();
-    assert!(
-        moved > 0.0 && moved < 0.3,
-        "translation correction {moved}: {pose:?}"
-    );
+    assert_eq!(pose[..6], registered, "with a prior: {pose:?}");
     assert!(
         pose[6..].iter().zip(&registered).any(|(a, b)| a != b),
         "no prior: the head's own pose {pose:?}"
