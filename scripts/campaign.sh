@@ -5,7 +5,10 @@
 # trainings on 2 cores halve each other. A run resumes where it stopped, from
 # runs/NAME or, on a fresh machine, from what `keep` committed to models/NAME.
 #
-#   scripts/campaign.sh [train]   train the queue in order, skipping finished runs
+#   scripts/campaign.sh [train]   train the queue in order, skipping finished runs;
+#                                 a second one started beside trains the next run
+#                                 that none trains (a step leaves a fifth to a third
+#                                 of the 2 cores idle: bench/README.md)
 #   scripts/campaign.sh keep      copy each run's best epoch to models/NAME with its
 #                                 metrics.jsonl and curves.png, and a finished run's
 #                                 last state.json (so a fresh machine skips it) or
@@ -57,49 +60,90 @@ finished() {
   trained_all "$1/checkpoints/last/state.json" "$1/config.toml"
 }
 
+# True when the queue's run $1 is done: here, or on a fresh machine as
+# `keep` saw it finished.
+done_run() {
+  local entry name config
+  for entry in "${queue[@]}"; do
+    read -r name config _ _ <<<"$entry"
+    [ "$name" = "$1" ] || continue
+    if [ -d "runs/$name" ]; then
+      finished "runs/$name"
+    else
+      trained_all "models/$name/state.json" "configs/$config.toml"
+    fi
+    return
+  done
+  return 1
+}
+
+# Train the queue's run $1 (config $2, seed $3, from $4) unless it is done,
+# or another campaign holds its lock (runs/NAME.lock, held by the trainer
+# while it runs).
+train_run() {
+  local name=$1 config=$2 seed=$3 from=$4
+  local run=runs/$name
+  exec 9>"runs/$name.lock"
+  flock -n 9 || return 0
+  done_run "$name" && return 0
+  if [ ! -d "$run/checkpoints/last" ] && [ -d "models/$name/resume" ]; then
+    mkdir -p "$run/checkpoints"
+    cp -r "models/$name/resume" "$run/checkpoints/last"
+    if [ -f "models/$name/metrics.jsonl" ]; then
+      mkdir -p "$run/checkpoints/best"
+      for f in "${model_files[@]}"; do cp "models/$name/$f" "$run/checkpoints/best/"; done
+      cp "models/$name/metrics.jsonl" "$run/"
+    fi
+  fi
+  # Every run registers the same frames of the same data: a new run starts
+  # from the motions an earlier one saved (the trainer ignores them if
+  # its registration differs).
+  local motions
+  motions=$(ls -t runs/*/motions.json 2>/dev/null | head -n 1 || true)
+  if [ ! -f "$run/motions.json" ] && [ -n "$motions" ]; then
+    mkdir -p "$run" && cp "$motions" "$run/motions.json"
+  fi
+  local start=()
+  if [ -d "$run/checkpoints/last" ]; then
+    start=(--resume)
+  elif [ -n "$from" ]; then
+    local init=runs/$from/checkpoints/best
+    [ -d "$init" ] || init=models/$from
+    start=(--init-from "$init")
+  fi
+  echo "$(date -u +%FT%TZ) $name: training" >&2
+  "$bin" train --config "configs/$config.toml" --run "$run" --seed "$seed" "${start[@]}" \
+    >>"$run.log" 2>&1
+  exec 9>&-
+}
+
+# True while another campaign trains the queue's run $1.
+in_training() {
+  local held
+  exec {held}>"runs/$1.lock"
+  if flock -n "$held"; then
+    exec {held}>&-
+    return 1
+  fi
+  exec {held}>&-
+}
+
 train() {
   mkdir -p runs
-  exec 9>runs/campaign.lock
-  flock -n 9 || { echo "a campaign is already training (runs/campaign.lock)" >&2; exit 1; }
   [ -x "$bin" ] || cargo build --release --locked
-  for entry in "${queue[@]}"; do
-    read -r name config seed from <<<"$entry"
-    local run=runs/$name
-    # On a fresh machine, a run that `keep` saw finished is done.
-    if [ ! -d "$run" ] && trained_all "models/$name/state.json" "configs/$config.toml"; then
-      continue
-    fi
-    if [ ! -d "$run/checkpoints/last" ] && [ -d "models/$name/resume" ]; then
-      mkdir -p "$run/checkpoints"
-      cp -r "models/$name/resume" "$run/checkpoints/last"
-      if [ -f "models/$name/metrics.jsonl" ]; then
-        mkdir -p "$run/checkpoints/best"
-        for f in "${model_files[@]}"; do cp "models/$name/$f" "$run/checkpoints/best/"; done
-        cp "models/$name/metrics.jsonl" "$run/"
+  while :; do
+    local waiting=0 entry name config seed from
+    for entry in "${queue[@]}"; do
+      read -r name config seed from <<<"$entry"
+      # A calibration waits for the run it starts from.
+      if [ -n "$from" ] && ! done_run "$from"; then
+        in_training "$from" && waiting=1
+        continue
       fi
-    fi
-    if finished "$run"; then
-      continue
-    fi
-    # Every run registers the same frames of the same data: a new run starts
-    # from the motions an earlier one saved (the trainer ignores them if
-    # its registration differs).
-    local motions
-    motions=$(ls -t runs/*/motions.json 2>/dev/null | head -n 1 || true)
-    if [ ! -f "$run/motions.json" ] && [ -n "$motions" ]; then
-      mkdir -p "$run" && cp "$motions" "$run/motions.json"
-    fi
-    local start=()
-    if [ -d "$run/checkpoints/last" ]; then
-      start=(--resume)
-    elif [ -n "$from" ]; then
-      local init=runs/$from/checkpoints/best
-      [ -d "$init" ] || init=models/$from
-      start=(--init-from "$init")
-    fi
-    echo "$(date -u +%FT%TZ) $name: training" >&2
-    "$bin" train --config "configs/$config.toml" --run "$run" --seed "$seed" "${start[@]}" \
-      >>"$run.log" 2>&1
+      train_run "$name" "$config" "$seed" "$from"
+    done
+    [ "$waiting" = 1 ] || break
+    sleep 60
   done
 }
 
