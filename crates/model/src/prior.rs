@@ -320,9 +320,9 @@ pub fn waypoints_on_prior(
 /// The relative pose from the head's output `[B, 6]`: the prior as
 /// registered where there is one, the output where not. A learned
 /// correction of the registration's translation fitted the generated
-/// scans' error and overshot real ones by 4 % (docs/network.md, "The
-/// relative pose"); a learned rotation's bias of a milliradian a frame
-/// drifts the odometry by metres in 100 m.
+/// scans' error and overshot real scans (docs/network.md, "The motion
+/// prior"); a learned rotation's bias of a milliradian a frame drifts the
+/// odometry by metres in 100 m.
 pub fn pose_on_prior(output: Tensor<2>, prior: Option<&PriorTensors>) -> Tensor<2> {
     match prior {
         Some(prior) => {
