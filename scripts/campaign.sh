@@ -85,7 +85,7 @@ train_run() {
   local run=runs/$name
   exec 9>"runs/$name.lock"
   flock -n 9 || return 0
-  done_run "$name" && return 0
+  done_run "$name" && { exec 9>&-; return 0; }
   if [ ! -d "$run/checkpoints/last" ] && [ -d "models/$name/resume" ]; then
     mkdir -p "$run/checkpoints"
     cp -r "models/$name/resume" "$run/checkpoints/last"

@@ -150,17 +150,9 @@ impl CrossModalFusion {
         );
         let presence = Tensor::stack::<2>(vec![camera_present.clone(), lidar_present.clone()], 1);
         let reliability_logits = match (&self.reliability, image, points) {
-            (Some(module), Some(image), Some(points)) => Some(Tensor::stack(
-                vec![
-                    module
-                        .camera
-                        .logit(frames.image_quality.clone(), image.global.clone()),
-                    module
-                        .lidar
-                        .logit(frames.lidar_quality.clone(), points.global.clone()),
-                ],
-                1,
-            )),
+            (Some(module), Some(image), Some(points)) => {
+                Some(module.logits(frames, image.global.clone(), points.global.clone()))
+            }
             _ => None,
         };
         let reliability = match &reliability_logits {

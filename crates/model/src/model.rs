@@ -105,17 +105,7 @@ impl FusionNet {
         let image = self.image.as_ref()?.valid().forward(frames.images.clone());
         let points = self.points.as_ref()?.valid().forward(&frames);
         let constant = |t: Tensor<2>| t.without_autodiff().autodiff();
-        let logits = Tensor::stack(
-            vec![
-                scorers
-                    .camera
-                    .logit(frames.image_quality.clone(), constant(image.global)),
-                scorers
-                    .lidar
-                    .logit(frames.lidar_quality.clone(), constant(points.global)),
-            ],
-            1,
-        );
+        let logits = scorers.logits(&frames, constant(image.global), constant(points.global));
         let presence = Tensor::stack::<2>(vec![frames.image_present, frames.lidar_present], 1);
         Some((logits, presence))
     }

@@ -9,6 +9,7 @@ use fusenav_points::{
     EARLIER_LIDAR_QUALITY_FEATURES, IMAGE_QUALITY_FEATURES, LIDAR_QUALITY_FEATURES,
 };
 
+use crate::batch::FrameTensors;
 use crate::blocks::{Mlp, MlpConfig};
 
 #[derive(Config, Debug)]
@@ -94,6 +95,22 @@ pub fn score(logit: Tensor<2>, present: Tensor<2>) -> Tensor<2> {
 pub struct ReliabilityModule {
     pub camera: ModalityReliability,
     pub lidar: ModalityReliability,
+}
+
+impl ReliabilityModule {
+    /// Both scorers' logits, camera then LiDAR, before the presence mask.
+    ///
+    /// # Shapes
+    /// `frames` of `F` frames, `image [F, Di]`, `points [F, Dp]` -> `[F, 2]`
+    pub fn logits(&self, frames: &FrameTensors, image: Tensor<2>, points: Tensor<2>) -> Tensor<2> {
+        Tensor::stack(
+            vec![
+                self.camera.logit(frames.image_quality.clone(), image),
+                self.lidar.logit(frames.lidar_quality.clone(), points),
+            ],
+            1,
+        )
+    }
 }
 
 impl ReliabilityConfig {
