@@ -106,11 +106,11 @@ fn a_batch_sharing_frames_predicts_what_the_samples_apart_predict() {
     let config = common::small_config();
     let steps = config.temporal.steps;
     let drive: Vec<FrameInput> = (0..steps + 2)
-        .map(|t| common::frame(&config, 1000 * t, true, true))
+        .map(|t| common::frame(&config, t, true, true))
         .collect();
     let other = NavSample {
         frames: (0..steps)
-            .map(|t| common::frame(&config, 1000 + t, true, true))
+            .map(|t| common::frame(&config, steps + 5 + t, true, true))
             .collect(),
         ..common::sample(&config, steps)
     };
@@ -129,16 +129,15 @@ fn a_batch_sharing_frames_predicts_what_the_samples_apart_predict() {
         // The same arithmetic on the same frames: equal to the bit here.
         assert!(diff <= 1e-6, "{name}: {diff}");
     }
-    // The samples differ (by far more than the above; an untrained
-    // network's outputs hardly depend on its frames), so the comparison is
-    // not of one sample with itself.
-    let w = apart.waypoints;
-    let apart_rows = common::max_abs_diff(
-        w.clone().slice([0..1, 0..10, 0..2]),
-        w.slice([2..3, 0..10, 0..2]),
-    );
+    // The samples differ (by far more than the above), so the comparison is
+    // not of one sample with itself. An untrained network's waypoints hardly
+    // depend on its frames (two windows came within 1e-5 about once in
+    // twenty initialisations); its bird's-eye logits, read from the current
+    // frame's cells, differ by 1e-3 or more.
+    let bev = apart.bev_logits;
+    let apart_rows = common::max_abs_diff(bev.clone().narrow(0, 0, 1), bev.narrow(0, 3, 1));
     assert!(
-        apart_rows > 1e-5,
-        "samples 0 and 2 predict alike: {apart_rows}"
+        apart_rows > 1e-4,
+        "samples 0 and 3 predict alike: {apart_rows}"
     );
 }
