@@ -2,7 +2,7 @@
 //! `arc`, `oracle`) on one part of a dataset, clean and under
 //! corruptions, as Markdown tables, JSON, KITTI pose files and pictures.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -10,17 +10,20 @@ use std::sync::Arc;
 use anyhow::Context;
 use burn::prelude::Device;
 use clap::builder::{PossibleValuesParser, TypedValueParser};
+use fusenav_core::nav::HORIZON;
 use fusenav_core::se3::cam0_pose_from_velo_pose;
 use fusenav_data::corrupt::{Corruption, SEVERITIES};
 use fusenav_data::SampleSet;
 use fusenav_eval::baseline::Baseline;
-use fusenav_eval::conditions::{is_causal, is_sign_decided, PaperScenario, Scenario};
+use fusenav_eval::conditions::{
+    is_causal, is_sign_decided, light_changes, PaperScenario, Scenario,
+};
 use fusenav_eval::evaluate::SequenceOdometry;
 use fusenav_eval::report::summary_table;
 use fusenav_eval::robustness::{corruption_robustness, scenario_robustness};
 use fusenav_eval::{evaluate, EvalOptions, EvalResult, Predictor};
 use fusenav_kitti::dataset::{DatasetConfig, Part, Split};
-use fusenav_kitti::sidecar::{DriveReason, FrameRecord};
+use fusenav_kitti::sidecar::{DriveReason, ExpertRecord, FrameRecord};
 use fusenav_model::{Network, NetworkPredictor};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
@@ -260,11 +263,40 @@ fn reason_tables(results: &[ModelResults]) -> String {
         if let Some(summary) = r.clean.summary(sign_decided) {
             rows.push(("speed sign within 2 s".to_string(), summary));
         }
+        let changing: BTreeSet<(&str, usize)> = light_changing_frames(&r.clean.frames);
+        if let Some(summary) = r
+            .clean
+            .summary(|f| changing.contains(&(f.sequence.as_str(), f.frame)))
+        {
+            rows.push(("light changes within 2 s".to_string(), summary));
+        }
         if !rows.is_empty() {
             let _ = writeln!(md, "### {}\n\n{}", r.model, summary_table(&rows));
         }
     }
     md
+}
+
+/// The frames of `frames` whose light ahead changes within the waypoints'
+/// horizon, by the labels of the frames that follow them (those evaluated).
+fn light_changing_frames(frames: &[fusenav_eval::FrameResult]) -> BTreeSet<(&str, usize)> {
+    let labels: BTreeMap<(&str, usize), &ExpertRecord> = frames
+        .iter()
+        .filter_map(|f| {
+            Some((
+                (f.sequence.as_str(), f.frame),
+                f.tags.as_ref()?.expert.as_ref()?,
+            ))
+        })
+        .collect();
+    labels
+        .iter()
+        .filter(|(&(sequence, frame), now)| {
+            let later = (1..=HORIZON).map_while(|k| labels.get(&(sequence, frame + k)).copied());
+            light_changes(now, later)
+        })
+        .map(|(&key, _)| key)
+        .collect()
 }
 
 /// A results file: each evaluated frame's scenario tags once, then every

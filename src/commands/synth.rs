@@ -124,22 +124,29 @@ const SPEED_CHANGE_MPS: f32 = 1.0;
 /// A sample counts as off its line (recovering from a swerve) beyond this.
 const SWERVE_OFF_LINE_M: f32 = 0.2;
 
+/// One part's samples in [`plan`]'s table.
+#[derive(Clone, Copy, Default)]
+struct PartTally {
+    sequences: usize,
+    samples: usize,
+    reasons: [usize; fusenav_kitti::sidecar::DriveReason::ALL.len()],
+    /// Samples whose speed changes by more than 1 m/s within 2 s while a
+    /// reason other than free road shapes the drive.
+    speed_changes: usize,
+    /// Samples whose light ahead (within 60 m) changes within 2 s: the
+    /// decisions only the camera sees.
+    light_changes: usize,
+    /// Samples off the line (recovering from a swerve).
+    off_line: usize,
+}
+
 /// The expert's reasons over the samples of each part of the `gt` split,
 /// as a Markdown table.
 fn plan(config: &SynthConfig) -> anyhow::Result<String> {
     use fusenav_kitti::dataset::{Part, Split, WindowConfig};
     use fusenav_kitti::sidecar::DriveReason;
     let parts = [Part::Train, Part::Val, Part::Test];
-    // Per part: sequences, samples, samples per reason, samples whose speed
-    // changes by more than 1 m/s within 2 s while a reason other than free
-    // road shapes the drive, samples off the line (recovering from a swerve).
-    let mut tally = [(
-        0usize,
-        0usize,
-        [0usize; DriveReason::ALL.len()],
-        0usize,
-        0usize,
-    ); 3];
+    let mut tally = [PartTally::default(); 3];
     let window = WindowConfig::default();
     for sequence in &config.sequences {
         let part = parts
@@ -154,7 +161,7 @@ fn plan(config: &SynthConfig) -> anyhow::Result<String> {
             );
         };
         let entry = &mut tally[part];
-        entry.0 += 1;
+        entry.sequences += 1;
         for frame in window.valid_frames(records.len()) {
             // As the sample set leaves them out: a swerve's onset ahead.
             let swerving = |k| renderer.swerving(k);
@@ -162,21 +169,23 @@ fn plan(config: &SynthConfig) -> anyhow::Result<String> {
                 continue;
             }
             let record = &records[frame];
-            entry.1 += 1;
+            entry.samples += 1;
             if renderer.swerve_offset_m(frame).abs() > SWERVE_OFF_LINE_M {
-                entry.4 += 1;
+                entry.off_line += 1;
             }
             let reason = DriveReason::ALL
                 .iter()
                 .position(|&r| r == record.reason)
                 .expect("every reason is listed");
-            entry.2[reason] += 1;
-            let later = &records[(frame + SPEED_CHANGE_FRAMES).min(records.len() - 1)];
-            let caused = records[frame..=(frame + SPEED_CHANGE_FRAMES).min(records.len() - 1)]
-                .iter()
-                .any(|r| r.reason != DriveReason::Free);
+            entry.reasons[reason] += 1;
+            let horizon = &records[frame..=(frame + SPEED_CHANGE_FRAMES).min(records.len() - 1)];
+            let later = &horizon[horizon.len() - 1];
+            let caused = horizon.iter().any(|r| r.reason != DriveReason::Free);
             if caused && (later.speed_mps - record.speed_mps).abs() > SPEED_CHANGE_MPS {
-                entry.3 += 1;
+                entry.speed_changes += 1;
+            }
+            if fusenav_eval::conditions::light_changes(record, &horizon[1..]) {
+                entry.light_changes += 1;
             }
         }
     }
@@ -184,16 +193,22 @@ fn plan(config: &SynthConfig) -> anyhow::Result<String> {
     for reason in DriveReason::ALL {
         table += &format!(" {} |", reason.name());
     }
-    table += " speed change > 1 m/s in 2 s | off the line |\n|---|---|---|";
-    table += &"---|".repeat(DriveReason::ALL.len() + 2);
+    table +=
+        " speed change > 1 m/s in 2 s | light ahead changes in 2 s | off the line |\n|---|---|---|";
+    table += &"---|".repeat(DriveReason::ALL.len() + 3);
     table += "\n";
-    for (part, (sequences, samples, reasons, changes, off_line)) in parts.iter().zip(tally) {
-        let share = |n: usize| 100.0 * n as f64 / samples.max(1) as f64;
-        table += &format!("| {part} | {sequences} | {samples} |");
-        for n in reasons {
+    for (part, t) in parts.iter().zip(tally) {
+        let share = |n: usize| 100.0 * n as f64 / t.samples.max(1) as f64;
+        table += &format!("| {part} | {} | {} |", t.sequences, t.samples);
+        for n in t.reasons {
             table += &format!(" {:.1} % |", share(n));
         }
-        table += &format!(" {:.1} % | {:.1} % |\n", share(changes), share(off_line));
+        table += &format!(
+            " {:.1} % | {:.1} % | {:.1} % |\n",
+            share(t.speed_changes),
+            share(t.light_changes),
+            share(t.off_line)
+        );
     }
     Ok(table)
 }

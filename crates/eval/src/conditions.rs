@@ -3,7 +3,7 @@
 
 use fusenav_core::driving::DriverStyle;
 use fusenav_core::nav::{Waypoints, HORIZON, WAYPOINT_STRIDE};
-use fusenav_kitti::sidecar::{DriveReason, FrameRecord, Light, Traffic, Weather};
+use fusenav_kitti::sidecar::{DriveReason, ExpertRecord, FrameRecord, Light, Traffic, Weather};
 use fusenav_kitti::times::ASSUMED_RATE_HZ;
 use serde::Serialize;
 
@@ -143,6 +143,37 @@ pub fn is_sign_decided(tags: &FrameRecord) -> Option<bool> {
     }))
 }
 
+/// A light that changes ahead counts within this distance of the ego's
+/// front.
+pub const LIGHT_CHANGE_M: f32 = 60.0;
+
+/// Whether the light ahead of the frame labelled `now` (within
+/// [`LIGHT_CHANGE_M`]) shows another state in one of the `later` labels
+/// (the next frames, in order; the caller stops them at the waypoints'
+/// [`HORIZON`]) before the ego passes it: a decision only the camera sees.
+pub fn light_changes<'a>(
+    now: &ExpertRecord,
+    later: impl IntoIterator<Item = &'a ExpertRecord>,
+) -> bool {
+    let Some((state, mut distance)) = now.light.filter(|l| l.1 < LIGHT_CHANGE_M) else {
+        return false;
+    };
+    for record in later {
+        match record.light {
+            // The same light, nearer or as near.
+            Some((later, d)) if d <= distance + 0.5 => {
+                if later != state {
+                    return true;
+                }
+                distance = d;
+            }
+            // Passed, or out of the labels.
+            _ => return false,
+        }
+    }
+    false
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -207,5 +238,32 @@ mod tests {
             ..tags(DriveReason::Free, 0.0)
         };
         assert_eq!(is_causal(&unlabelled, &slowing), None);
+    }
+
+    #[test]
+    fn a_light_changes_ahead_only_while_the_ego_nears_the_same_one() {
+        use fusenav_kitti::sidecar::LightState::{Amber, Green, Red};
+        let at = |state, distance_m| ExpertRecord {
+            light: Some((state, distance_m)),
+            ..tags(DriveReason::Free, 10.0).expert.unwrap()
+        };
+        let free = tags(DriveReason::Free, 10.0).expert.unwrap();
+        let approach = [at(Green, 39.0), at(Green, 38.0), at(Amber, 37.0)];
+        assert!(light_changes(&at(Green, 40.0), &approach));
+        // Standing at the line, the light turns green.
+        assert!(light_changes(
+            &at(Red, 2.0),
+            &[at(Red, 2.0), at(Green, 2.0)]
+        ));
+        // Too far to count, no change, or another light after the first
+        // was passed.
+        assert!(!light_changes(&at(Green, 70.0), &approach));
+        assert!(!light_changes(&at(Green, 40.0), &approach[..2]));
+        assert!(!light_changes(
+            &at(Green, 1.0),
+            &[free.clone(), at(Red, 55.0)]
+        ));
+        assert!(!light_changes(&at(Green, 1.0), &[at(Red, 55.0)]));
+        assert!(!light_changes(&free, &approach));
     }
 }

@@ -23,8 +23,33 @@ pub struct SynthConfig {
     pub driver: Driver,
     pub camera: CameraConfig,
     pub lidar: LidarConfig,
+    pub lights: LightsConfig,
     #[serde(rename = "sequence")]
     pub sequences: Vec<SequenceConfig>,
+}
+
+/// How the traffic lights' cycles meet the expert's drive.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LightsConfig {
+    /// The share of the lights whose cycle is set so that they turn amber
+    /// as the ego approaches, its front `onset_distance_m` from the stop
+    /// line (the others keep a random cycle). A light that changes in
+    /// front of the ego is the decision only the camera can see: a random
+    /// cycle mostly shows the ego a light that was red from afar, which
+    /// it was already braking for.
+    pub onset_share: f64,
+    /// The range, from which each onset light draws its distance.
+    pub onset_distance_m: [f32; 2],
+}
+
+impl Default for LightsConfig {
+    fn default() -> Self {
+        Self {
+            onset_share: 0.0,
+            onset_distance_m: [10.0, 60.0],
+        }
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -198,6 +223,7 @@ impl Default for SynthConfig {
             driver: Driver::default(),
             camera: CameraConfig::default(),
             lidar: LidarConfig::default(),
+            lights: LightsConfig::default(),
             sequences: Vec::new(),
         }
     }
@@ -241,6 +267,15 @@ impl SynthConfig {
         }
         if self.lidar.beams == 0 || self.lidar.azimuth_steps == 0 || self.lidar.max_range_m <= 1.0 {
             return Err("lidar needs beams > 0, azimuth_steps > 0 and max_range_m > 1".into());
+        }
+        let [near, far] = self.lights.onset_distance_m;
+        let valid = (0.0..=1.0).contains(&self.lights.onset_share) && 0.0 < near && near < far;
+        if !valid {
+            return Err(format!(
+                "lights.onset_share {} is outside 0..=1, or onset_distance_m {:?} is not \
+                 an increasing pair of positive distances",
+                self.lights.onset_share, self.lights.onset_distance_m
+            ));
         }
         if self.sequences.is_empty() {
             return Err("no [[sequence]] to generate".into());

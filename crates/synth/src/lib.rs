@@ -39,7 +39,7 @@ pub mod weather;
 pub mod writer;
 
 pub use config::{
-    CameraConfig, Driver, LidarConfig, ScenarioChange, SequenceConfig, SynthConfig,
+    CameraConfig, Driver, LidarConfig, LightsConfig, ScenarioChange, SequenceConfig, SynthConfig,
     TrajectorySource,
 };
 pub use error::{Result, SynthError};

@@ -20,12 +20,10 @@ use crate::lidar::scan;
 use crate::light::{EgoAxes, Environment};
 use crate::noise::hash;
 use crate::scene::{FrameScene, World};
-use crate::traffic::{self, TrafficPlan};
+use crate::traffic::{self, LightOnsets, TrafficPlan};
 use crate::trajectory::{Swerve, Trajectory, EXPERT_ROAD_AHEAD_FRAMES, ROAD_MARGIN_FRAMES};
 
-/// Ids of the signals (below the agents', above the static scenery's) and
-/// of the expert world's agents (above the other agents').
-const FIRST_SIGNAL_ID: u32 = FIRST_AGENT_ID - 100_000;
+/// Ids of the expert world's agents (above the other agents').
 const FIRST_EXPERT_AGENT_ID: u32 = FIRST_AGENT_ID + 500_000;
 
 /// Streams of randomness drawn from a frame's seed.
@@ -34,6 +32,8 @@ const LIDAR_STREAM: u64 = 2;
 /// The swerves' own stream of a sequence's seed: a sequence with swerves
 /// has the same world and traffic as without.
 const SWERVE_STREAM: u64 = 3;
+/// The onset lights' own stream, for the same reason.
+const ONSET_STREAM: u64 = 4;
 
 /// Everything generated for one frame.
 pub struct FrameOutput {
@@ -106,6 +106,7 @@ impl<'c> SequenceRenderer<'c> {
         let frame_traffic = |frame: usize| sequence.scenario_at(frame).traffic;
         let plan = (config.driver == Driver::Expert).then(|| {
             let traffic_at = |t: f32| frame_traffic((t / FRAME_DT_S) as usize);
+            let mut onset_rng = ChaCha8Rng::seed_from_u64(hash(seed, ONSET_STREAM, 0));
             traffic::plan(
                 &mut rng,
                 &streets.ego,
@@ -113,7 +114,10 @@ impl<'c> SequenceRenderer<'c> {
                 trajectory.ego_s[0],
                 trajectory.len() as f32 * FRAME_DT_S,
                 &traffic_at,
-                FIRST_SIGNAL_ID,
+                LightOnsets {
+                    config: &config.lights,
+                    rng: &mut onset_rng,
+                },
             )
         });
         let keep_clear = plan.as_ref().map_or_else(Vec::new, TrafficPlan::keep_clear);

@@ -8,15 +8,20 @@
 use fusenav_kitti::sidecar::{LightState, Traffic};
 use rand::{Rng, RngCore};
 
+use crate::agents::FIRST_AGENT_ID;
+use crate::config::LightsConfig;
 use crate::expert::{
-    Crossing, DriverStyle, ExpertWorld, LightCycle, SpeedProfile, TrafficLight, Vehicle, Walker,
-    CROSSING_STOP_M,
+    self, Crossing, DriverStyle, ExpertWorld, LightCycle, SpeedProfile, TrafficLight, Vehicle,
+    Walker, CROSSING_STOP_M, EGO_FRONT_M, FRAME_DT_S,
 };
 use crate::geometry::{Shape, V3};
 use crate::materials::{Material, Rgb};
 use crate::objects::Primitive;
 use crate::road::{Paint, Road, PROFILE};
 
+/// Ids of the signals and speed signs: below the agents', above the static
+/// scenery's.
+pub const FIRST_SIGNAL_ID: u32 = FIRST_AGENT_ID - 100_000;
 /// Spacing of the speed profile's samples.
 const PROFILE_STEP_M: f32 = 0.5;
 /// Speed limits of the stretches: 30, 40 and 50 km/h.
@@ -120,6 +125,13 @@ impl TrafficPlan {
     }
 }
 
+/// The lights to set turning amber in front of the ego, drawn from their
+/// own stream (so that a drive without them has the same world).
+pub struct LightOnsets<'a> {
+    pub config: &'a LightsConfig,
+    pub rng: &'a mut dyn RngCore,
+}
+
 /// Plans the traffic along `road` for a drive of `duration_s` seconds
 /// starting at arc length `s0`; `traffic_at(t)` is the scenario's density.
 pub fn plan(
@@ -129,8 +141,9 @@ pub fn plan(
     s0: f32,
     duration_s: f32,
     traffic_at: &dyn Fn(f32) -> Traffic,
-    first_id: u32,
+    onsets: LightOnsets,
 ) -> TrafficPlan {
+    let first_id = FIRST_SIGNAL_ID;
     let length = road.length();
     let samples = (length / PROFILE_STEP_M) as usize + 1;
     let headings: Vec<f32> = (0..samples)
@@ -306,6 +319,8 @@ pub fn plan(
         };
         t += gap * rng.random_range(0.5..1.5f32);
     }
+    let frames = (duration_s / FRAME_DT_S).round() as usize;
+    time_onsets(onsets, &mut world, &profile, s0, frames);
     let signals = world
         .lights
         .iter()
@@ -382,6 +397,62 @@ fn post_limits(
             }
         })
         .collect()
+}
+
+/// Sets the cycle of a share of the lights (in arc length order) so that
+/// each turns amber when the ego's front is its drawn distance from the
+/// stop line, and moves the walks of its crossing with its red phase. The
+/// ego is timed by the expert among the road users and the lights before
+/// (a walk moved later may delay it near the light); a light it never
+/// comes that close to keeps its cycle.
+fn time_onsets(
+    onsets: LightOnsets,
+    world: &mut ExpertWorld,
+    profile: &SpeedProfile,
+    s0: f32,
+    frames: usize,
+) {
+    let LightOnsets { config, rng } = onsets;
+    if config.onset_share <= 0.0 {
+        return;
+    }
+    let [near, far] = config.onset_distance_m;
+    for k in 0..world.lights.len() {
+        if !rng.random_bool(config.onset_share) {
+            continue;
+        }
+        let distance = rng.random_range(near..far);
+        let before = ExpertWorld {
+            lights: world.lights[..k].to_vec(),
+            ..world.clone()
+        };
+        let drive = expert::drive(profile, &before, &DriverStyle::default(), s0, true, frames);
+        let light = &mut world.lights[k];
+        let at = light.s - distance - EGO_FRONT_M;
+        // A light the ego starts nearer to than that keeps its cycle too.
+        let Some(frame) = drive.s.iter().position(|&s| s >= at).filter(|&f| f > 0) else {
+            continue;
+        };
+        let cycle = &mut light.cycle;
+        let period = cycle.green_s + cycle.amber_s + cycle.red_s;
+        // Amber from half a frame before, clear of the phase's boundary.
+        let offset =
+            (cycle.green_s + FRAME_DT_S / 2.0 - frame as f32 * FRAME_DT_S).rem_euclid(period);
+        // The new cycle shows at t what the old one showed at t + shift;
+        // the walks move by the shift's nearest equivalent.
+        let shift = (offset - cycle.offset_s + period / 2.0).rem_euclid(period) - period / 2.0;
+        cycle.offset_s = offset;
+        let line = light.s;
+        let crossing = world
+            .crossings
+            .iter()
+            .position(|c| (line + CROSSING_STOP_M - c.s).abs() < 0.5);
+        for walker in &mut world.walkers {
+            if Some(walker.crossing) == crossing {
+                walker.t0 -= shift;
+            }
+        }
+    }
 }
 
 /// A seeded signal plan.

@@ -112,6 +112,7 @@ fn sequence_info(renderer: &SequenceRenderer) -> Result<SequenceInfo> {
     let options = serde_json::json!({
         "camera": renderer.config.camera,
         "lidar": renderer.config.lidar,
+        "lights": renderer.config.lights,
         "sequence": renderer.sequence,
         "source": renderer.source_description(),
     });

@@ -293,3 +293,66 @@ fn the_expert_drives_the_source_route_and_labels_every_frame() {
         );
     }
 }
+
+/// The green-to-amber changes of the labelled light ahead in `records`,
+/// as the ego front's distance from the stop line when the light changed.
+fn amber_onsets(records: &[fusenav_kitti::sidecar::ExpertRecord]) -> Vec<f32> {
+    use fusenav_kitti::sidecar::LightState;
+    records
+        .windows(2)
+        .filter_map(|w| match (w[0].light, w[1].light) {
+            (Some((LightState::Green, before)), Some((LightState::Amber, d)))
+                if d <= before + 0.5 =>
+            {
+                Some(d)
+            }
+            _ => None,
+        })
+        .collect()
+}
+
+/// With `lights.onset_share = 1` the lights the ego reaches turn amber in
+/// front of it, within the drawn distances (give or take what the road
+/// users delay it by); with the default random cycles such a change is
+/// rarer (13 against 6 on these routes). Planned only: nothing is rendered.
+#[test]
+fn onset_lights_turn_amber_as_the_ego_approaches() {
+    let mut config = SynthConfig {
+        seed: 7,
+        ..SynthConfig::default()
+    };
+    config.sequences = (0..12)
+        .map(|k| SequenceConfig {
+            id: format!("p{k}"),
+            source: TrajectorySource::Procedural,
+            frames: 300,
+            ..SequenceConfig::default()
+        })
+        .collect();
+    let onsets = |share: f64| {
+        let mut config = config.clone();
+        config.lights.onset_share = share;
+        config
+            .sequences
+            .iter()
+            .flat_map(|sequence| {
+                let renderer = fusenav_synth::SequenceRenderer::new(&config, sequence).unwrap();
+                amber_onsets(renderer.expert.as_ref().expect("the expert drives"))
+            })
+            .collect::<Vec<f32>>()
+    };
+    let (random, timed) = (onsets(0.0), onsets(1.0));
+    let [near, far] = config.lights.onset_distance_m;
+    let within = timed
+        .iter()
+        .filter(|&&d| (near - 2.0..far + 15.0).contains(&d))
+        .count();
+    assert!(
+        timed.len() >= 6 && within * 5 >= timed.len() * 4,
+        "onsets at {timed:?}"
+    );
+    assert!(
+        2 * timed.len() >= 3 * random.len().max(1),
+        "timed {timed:?}, random {random:?}"
+    );
+}

@@ -162,17 +162,65 @@ struct MotionFile {
     /// The registration that computed the motions (its `Debug` form, every
     /// field): another registration's are not reused.
     registration: String,
+    /// Each sequence folder's scans when they were registered: the motions
+    /// of a folder whose scans changed since (a dataset generated again in
+    /// place) are not reused. Files written before it reuse none.
+    #[serde(default)]
+    scans: Vec<(PathBuf, ScanStamp)>,
     /// (sequence folder, frame, motion).
     motions: Vec<(PathBuf, usize, Option<RelativePose>)>,
 }
 
-/// Each sequence of `set` that holds samples: its index and its folder.
-fn sequence_roots(set: &SampleSet) -> impl Iterator<Item = (usize, &Path)> {
+/// A sequence's scan files as the file system has them: a scan written
+/// again changes its modification time.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+struct ScanStamp {
+    scans: usize,
+    bytes: u64,
+    /// The newest modification time, in nanoseconds since the Unix epoch.
+    newest_ns: u64,
+}
+
+impl ScanStamp {
+    /// A scan that cannot be read counts as empty and unmodified; its frame
+    /// fails to load anyway.
+    fn of(sequence: &fusenav_kitti::Sequence) -> Self {
+        let mut stamp = Self {
+            scans: sequence.frames.len(),
+            bytes: 0,
+            newest_ns: 0,
+        };
+        for frame in &sequence.frames {
+            let Ok(metadata) = std::fs::metadata(&frame.scan) else {
+                continue;
+            };
+            stamp.bytes += metadata.len();
+            let modified = metadata
+                .modified()
+                .ok()
+                .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+                .map_or(0, |d| d.as_nanos() as u64);
+            stamp.newest_ns = stamp.newest_ns.max(modified);
+        }
+        stamp
+    }
+}
+
+/// Each sequence of `set` that holds samples: its index, its folder and
+/// the stamp of its scans.
+fn sequence_roots(set: &SampleSet) -> impl Iterator<Item = (usize, &Path, ScanStamp)> {
     let mut seen = std::collections::HashSet::new();
     set.samples()
         .iter()
         .filter(move |sample| seen.insert(sample.sequence))
-        .map(|sample| (sample.sequence, set.sequence(sample).root.as_path()))
+        .map(|sample| {
+            let sequence = set.sequence(sample);
+            (
+                sample.sequence,
+                sequence.root.as_path(),
+                ScanStamp::of(sequence),
+            )
+        })
 }
 
 /// The registered motion of each frame of a sample set (its clean scan onto
@@ -238,13 +286,20 @@ impl MotionCache {
         if file.registration != format!("{:?}", self.config) {
             return Ok(0);
         }
-        let by_root: HashMap<&Path, usize> =
-            sequence_roots(set).map(|(k, root)| (root, k)).collect();
+        let stamps: HashMap<&Path, ScanStamp> = file
+            .scans
+            .iter()
+            .map(|(root, stamp)| (root.as_path(), *stamp))
+            .collect();
+        let by_root: HashMap<&Path, usize> = sequence_roots(set)
+            .filter(|(_, root, stamp)| stamps.get(root) == Some(stamp))
+            .map(|(k, root, _)| (root, k))
+            .collect();
         let mut motions = self.lock();
         let before = motions.len();
-        for (root, frame, motion) in file.motions {
+        for (root, frame, motion) in &file.motions {
             if let Some(&k) = by_root.get(root.as_path()) {
-                motions.insert((k, frame), motion);
+                motions.insert((k, *frame), *motion);
             }
         }
         self.on_file.store(motions.len(), Ordering::Relaxed);
@@ -254,11 +309,13 @@ impl MotionCache {
     /// Writes the motions registered so far for `set` to `path`, atomically,
     /// unless none were added since the file was last read or written.
     pub fn save(&self, set: &SampleSet, path: &Path) -> Result<(), TrainError> {
-        let roots: HashMap<usize, &Path> = sequence_roots(set).collect();
         let cached = self.lock();
         if cached.len() == self.on_file.load(Ordering::Relaxed) && path.exists() {
             return Ok(());
         }
+        let sequences: Vec<_> = sequence_roots(set).collect();
+        let roots: HashMap<usize, &Path> =
+            sequences.iter().map(|&(k, root, _)| (k, root)).collect();
         self.on_file.store(cached.len(), Ordering::Relaxed);
         let mut motions: Vec<(PathBuf, usize, Option<RelativePose>)> = cached
             .iter()
@@ -270,6 +327,10 @@ impl MotionCache {
         motions.sort_by(|a, b| (&a.0, a.1).cmp(&(&b.0, b.1)));
         let file = MotionFile {
             registration: format!("{:?}", self.config),
+            scans: sequences
+                .iter()
+                .map(|&(_, root, stamp)| (root.to_path_buf(), stamp))
+                .collect(),
             motions,
         };
         let json = serde_json::to_vec(&file).map_err(|e| checkpoint(path, e))?;

@@ -621,24 +621,44 @@ fn cached_motions_are_the_registered_ones_and_move_with_a_flip() {
     assert!(registered > set.len(), "{registered} motions registered");
 }
 
+/// Each sample's registered motions, as a sample holds them.
+type Motions = Option<Vec<Option<fusenav_core::nav::RelativePose>>>;
+
+/// The tiny dataset's training part in `dir`, every sample's motions
+/// registered (as the default preprocessing does) and saved to
+/// `dir/motions.json`: the set, the registration, the motions as filled
+/// and the file.
+fn saved_motions(
+    dir: &std::path::Path,
+) -> (
+    SampleSet,
+    fusenav_points::RegistrationConfig,
+    Vec<Motions>,
+    std::path::PathBuf,
+) {
+    use fusenav_train::batch::MotionCache;
+    common::tiny_dataset(dir);
+    let config = common::tiny_config(dir);
+    let set = SampleSet::open(&config.dataset, Part::Train).unwrap();
+    let registration = fusenav_points::PreprocessConfig::default().registration;
+    let cache = MotionCache::new(registration.clone());
+    let filled = (0..set.len())
+        .map(|i| {
+            let mut sample = set.load(i).unwrap();
+            cache.fill(&set, i, &mut sample);
+            sample.registered_motion
+        })
+        .collect();
+    let path = dir.join("motions.json");
+    cache.save(&set, &path).unwrap();
+    (set, registration, filled, path)
+}
+
 #[test]
 fn saved_motions_are_read_back_by_a_later_run_with_the_same_registration_only() {
     use fusenav_train::batch::MotionCache;
     let dir = tempfile::tempdir().unwrap();
-    common::tiny_dataset(dir.path());
-    let config = common::tiny_config(dir.path());
-    let set = SampleSet::open(&config.dataset, Part::Train).unwrap();
-    let registration = fusenav_points::PreprocessConfig::default().registration;
-    let first = MotionCache::new(registration.clone());
-    let filled: Vec<_> = (0..set.len())
-        .map(|i| {
-            let mut sample = set.load(i).unwrap();
-            first.fill(&set, i, &mut sample);
-            sample.registered_motion
-        })
-        .collect();
-    let path = dir.path().join("motions.json");
-    first.save(&set, &path).unwrap();
+    let (set, registration, filled, path) = saved_motions(dir.path());
 
     let later = MotionCache::new(registration.clone());
     let read = later.load(&set, &path).unwrap();
@@ -659,4 +679,31 @@ fn saved_motions_are_read_back_by_a_later_run_with_the_same_registration_only() 
     std::fs::write(&path, b"{\"registration\": 3").unwrap();
     let err = later.load(&set, &path).unwrap_err().to_string();
     assert!(err.starts_with(&path.display().to_string()), "{err}");
+}
+
+/// A sequence generated again in place (its scans written anew) is
+/// registered again: its saved motions are of another world.
+#[test]
+fn saved_motions_of_rewritten_scans_are_not_reused() {
+    use fusenav_train::batch::MotionCache;
+    let dir = tempfile::tempdir().unwrap();
+    let (set, registration, _, path) = saved_motions(dir.path());
+    let read_back = || {
+        MotionCache::new(registration.clone())
+            .load(&set, &path)
+            .unwrap()
+    };
+    let all = read_back();
+    assert!(all > set.len(), "{all} motions read back");
+    // One scan of the first sampled sequence written again (same bytes, a
+    // later time): that sequence's motions are dropped, the others kept.
+    let sequence = set.sequence(&set.samples()[0]);
+    let scan = &sequence.frames[0].scan;
+    let bytes = std::fs::read(scan).unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(20));
+    std::fs::write(scan, bytes).unwrap();
+    let kept = read_back();
+    assert!(kept < all, "{kept} of {all} motions reused");
+    // The tiny dataset trains on three sequences.
+    assert!(kept > 0, "the other sequences' motions were dropped too");
 }
