@@ -23,11 +23,18 @@ bin=${FUSENAV:-target/release/fusenav}
 # over seeds. The first full model first: it is the shipped one, and its
 # fusion weights show whether the reliability scoring works before the other
 # runs use it. An entry with `from` starts from that run's best epoch: the
-# calibration of a network's reliability scorers (configs/calibrate_reliability.toml).
+# calibration of a network's reliability scorers (configs/calibrate_reliability.toml),
+# or a fine-tune.
 queue=(
   "full-seed2024 train_full 2024"
   "lidar-only train_lidar_only 2024"
   "full-seed2024-calibrated calibrate_reliability 2024 full-seed2024"
+  # The data with lights that change in front of the ego (2026-12-24): the
+  # first two models fine-tuned on it, with the same budget, to measure
+  # what the camera adds where only it sees the decision.
+  "full-seed2024-lights train_full_finetune 2024 full-seed2024-calibrated"
+  "lidar-only-lights train_lidar_only_finetune 2024 lidar-only"
+  "full-seed2024-lights-calibrated calibrate_reliability 2024 full-seed2024-lights"
   "camera-only train_camera_only 2024"
   "transfuser train_transfuser 2024"
   "full-seed1 train_full 1"

@@ -302,5 +302,23 @@ pub fn report(summaries: &[Summary], routes: &[RouteResult]) -> String {
             );
         }
     }
+    let red_lights: Vec<_> = routes
+        .iter()
+        .flat_map(|r| r.events.iter().map(move |e| (r, e)))
+        .filter_map(|(r, e)| e.red_for_s.map(|red_for| (r, e, red_for)))
+        .collect();
+    if !red_lights.is_empty() {
+        md.push_str(
+            "\n## Red lights\n\nThe ego's front crossing a stop line on red: its speed, and how \
+             long the light had been red (amber lasts 3 s).\n\n| policy | route | step | route (m) | speed (m/s) | red for (s) |\n|---|---|---|---|---|---|\n",
+        );
+        for (r, e, red_for) in red_lights {
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {:.0} | {:.1} | {:.1} |",
+                r.policy, r.route, e.step, e.route_m, e.speed_m_s, red_for
+            );
+        }
+    }
     md
 }

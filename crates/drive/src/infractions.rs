@@ -84,6 +84,11 @@ pub struct Event {
     pub object: Option<u32>,
     /// What was hit and where, for collisions.
     pub contact: Option<Contact>,
+    /// The ego's speed.
+    pub speed_m_s: f32,
+    /// How long the light had been red, for a red light run: near 0 for
+    /// one entered at the end of amber, seconds for one not stopped for.
+    pub red_for_s: Option<f32>,
 }
 
 /// A collision's other party at the first contact.

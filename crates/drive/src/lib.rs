@@ -256,6 +256,8 @@ pub fn drive(
             route_m: s - start_s,
             object: contact.map(|(id, _)| id),
             contact: contact.map(|(_, c)| c),
+            speed_m_s: car.speed_m_s,
+            red_for_s: None,
         };
         // Collisions: a new contact with an object is one event.
         let ego = ego_box(&pose);
@@ -349,11 +351,12 @@ pub fn drive(
         let front_after = s + EGO_FRONT_M;
         let next_time = time_s + FRAME_DT_S;
         for light in lights {
-            if front_before < light.s
-                && light.s <= front_after
-                && light.cycle.state(next_time) == LightState::Red
-            {
-                events.push(event(Infraction::RedLight, None));
+            let (state, age) = light.cycle.state_and_age(next_time);
+            if front_before < light.s && light.s <= front_after && state == LightState::Red {
+                events.push(Event {
+                    red_for_s: Some(age),
+                    ..event(Infraction::RedLight, None)
+                });
             }
         }
         best_s = best_s.max(s);

@@ -153,14 +153,19 @@ pub struct LightCycle {
 
 impl LightCycle {
     pub fn state(&self, t: f32) -> LightState {
+        self.state_and_age(t).0
+    }
+
+    /// The state at `t` and how long it has shown then.
+    pub fn state_and_age(&self, t: f32) -> (LightState, f32) {
         let period = self.green_s + self.amber_s + self.red_s;
         let phase = (t + self.offset_s).rem_euclid(period);
         if phase < self.green_s {
-            LightState::Green
+            (LightState::Green, phase)
         } else if phase < self.green_s + self.amber_s {
-            LightState::Amber
+            (LightState::Amber, phase - self.green_s)
         } else {
-            LightState::Red
+            (LightState::Red, phase - self.green_s - self.amber_s)
         }
     }
 }
@@ -788,6 +793,16 @@ mod tests {
         };
         assert_eq!(world.lights[0].cycle.state(1.0), LightState::Green);
         assert_eq!(world.lights[0].cycle.state(6.0), LightState::Red);
+        let (state, age) = world.lights[0].cycle.state_and_age(6.5);
+        assert!(
+            state == LightState::Red && (age - 1.5).abs() < 1e-4,
+            "{age}"
+        );
+        let (state, age) = world.lights[0].cycle.state_and_age(3.0);
+        assert!(
+            state == LightState::Amber && (age - 1.0).abs() < 1e-4,
+            "{age}"
+        );
         let drive = drive(&profile, &world, &style, 0.0, true, 400);
         let front: Vec<f32> = drive.s.iter().map(|s| s + EGO_FRONT_M).collect();
         // Standing at 20 s, behind the line and close to it.
