@@ -296,12 +296,17 @@ impl ExpertWorld {
             if !(0.0..EXPERT_LOOKAHEAD_M).contains(&gap) {
                 return None;
             }
-            let stop = match light.cycle.state(t) {
+            let (state, age) = light.cycle.state_and_age(t);
+            let stop = match state {
                 LightState::Green => false,
                 LightState::Red => mover.passing_amber != Some(light.s),
                 LightState::Amber => {
+                    // It goes on only where it can neither stop comfortably
+                    // nor fail to clear the line before red at its speed
+                    // (else it brakes harder: a stop line is not run).
                     let can_stop = mover.v * mover.v <= 2.0 * style.comfort_decel * gap;
-                    if !can_stop && mover.passing_amber.is_none() {
+                    let can_clear = gap <= mover.v * (light.cycle.amber_s - age);
+                    if !can_stop && can_clear && mover.passing_amber.is_none() {
                         mover.passing_amber = Some(light.s);
                     }
                     mover.passing_amber != Some(light.s)
@@ -614,6 +619,12 @@ impl View<'_> {
     /// One simulation step of `m` behind `leader`, towards `desired` speed.
     fn advance(&self, m: &mut Mover, leader: Option<&Mover>, desired: f32, t: f32, dt: f32) {
         let obstacle = self.obstacle(m, leader, t);
+        // Going on at amber, it keeps its speed to the line.
+        let desired = if m.passing_amber.is_some() {
+            desired.max(m.v)
+        } else {
+            desired
+        };
         let (wanted, _) = self.style.idm(m.v, desired, obstacle.map(Obstacle::ahead));
         m.a = self.style.bounded(m.a, wanted, dt);
         m.v = (m.v + m.a * dt).max(0.0);
@@ -772,6 +783,44 @@ mod tests {
         assert!(drive.records[..at_sign]
             .iter()
             .all(|r| r.reason != DriveReason::Curve));
+    }
+
+    #[test]
+    fn at_amber_it_goes_on_only_where_it_clears_the_line_before_red() {
+        let style = DriverStyle::default();
+        let profile = straight(1000.0, 13.9);
+        // Amber from 2 s to 5 s; the ego rolls at 13.9 m/s.
+        let cycle = LightCycle {
+            green_s: 40.0,
+            amber_s: 3.0,
+            red_s: 20.0,
+            offset_s: 38.0,
+        };
+        let front_at_onset = EGO_FRONT_M + 13.9 * 2.0;
+        // 30 m: too near to stop comfortably, 2.2 s to the line. 45 m: too
+        // near to stop comfortably and 3.2 s to the line, so it brakes harder.
+        for (gap, goes_on) in [(30.0, true), (45.0, false)] {
+            let line = front_at_onset + gap;
+            let world = ExpertWorld {
+                lights: vec![TrafficLight { s: line, cycle }],
+                ..ExpertWorld::default()
+            };
+            let drive = drive(&profile, &world, &style, 0.0, true, 120);
+            let crossed = drive.s.iter().position(|s| s + EGO_FRONT_M > line);
+            if let Some(k) = crossed {
+                let t = k as f32 * FRAME_DT_S;
+                assert_ne!(
+                    cycle.state(t),
+                    LightState::Red,
+                    "gap {gap}: crossed at {t} s"
+                );
+            }
+            assert_eq!(
+                crossed.is_some(),
+                goes_on,
+                "gap {gap}: crossed at {crossed:?}"
+            );
+        }
     }
 
     #[test]
