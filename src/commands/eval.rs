@@ -511,6 +511,38 @@ pub fn write_trajectories(
     Ok(())
 }
 
+/// The models' `labels`, each one that several share followed by the
+/// folder's name as given on the command line (`names`), and by its place
+/// where that is shared too: the report's rows and the trajectories'
+/// folders are one per model.
+fn distinct_labels(labels: &[String], names: &[String]) -> Vec<String> {
+    let count = |all: &[String], label: &String| all.iter().filter(|l| *l == label).count();
+    let named: Vec<String> = labels
+        .iter()
+        .zip(names)
+        .map(|(label, name)| {
+            let folder = Path::new(name).file_name().map(|f| f.to_string_lossy());
+            match folder {
+                Some(folder) if count(labels, label) > 1 && folder != label.as_str() => {
+                    format!("{label} ({folder})")
+                }
+                _ => label.clone(),
+            }
+        })
+        .collect();
+    named
+        .iter()
+        .enumerate()
+        .map(|(k, label)| {
+            if count(&named, label) > 1 {
+                format!("{label} #{}", k + 1)
+            } else {
+                label.clone()
+            }
+        })
+        .collect()
+}
+
 pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     let device = &args.device.device()?;
     let models = args
@@ -523,7 +555,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         .collect::<anyhow::Result<Vec<_>>>()?;
     let data = super::resolve(&args.data).context("finding the dataset root")?;
     let set = open_part(&data, &args.split.into(), args.part.into())?;
-    let results = evaluate_models(
+    let mut results = evaluate_models(
         &models,
         &set,
         &corruptions(&args.corruptions),
@@ -531,6 +563,13 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         args.max_samples,
         device,
     )?;
+    let labels: Vec<String> = results.iter().map(|r| r.model.clone()).collect();
+    for (r, label) in results
+        .iter_mut()
+        .zip(distinct_labels(&labels, &args.models))
+    {
+        r.model = label;
+    }
     let md = report(&results);
     println!("{md}");
     let write = |name: &str, bytes: &[u8]| super::write_file(&args.out, name, bytes);
@@ -558,6 +597,32 @@ mod tests {
 
     fn parse(args: &[&str]) -> Result<EvalArgs, clap::Error> {
         Cli::try_parse_from(["eval", "--model", "cv"].iter().chain(args)).map(|cli| cli.eval)
+    }
+
+    #[test]
+    fn models_that_share_a_label_are_told_apart_by_their_folders() {
+        let strings = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        let labels = strings(&["full", "lidar-only", "full", "constant velocity", "full"]);
+        let names = strings(&[
+            "models/full-seed2024-calibrated",
+            "models/lidar-only",
+            "models/full",
+            "cv",
+            "runs/x/full",
+        ]);
+        assert_eq!(
+            distinct_labels(&labels, &names),
+            strings(&[
+                "full (full-seed2024-calibrated)",
+                "lidar-only",
+                "full #3",
+                "constant velocity",
+                "full #5",
+            ])
+        );
+        // Labels that differ stay as they are.
+        let apart = strings(&["full", "lidar-only"]);
+        assert_eq!(distinct_labels(&apart, &apart), apart);
     }
 
     #[test]
