@@ -143,7 +143,6 @@ pub fn plan(
     traffic_at: &dyn Fn(f32) -> Traffic,
     onsets: LightOnsets,
 ) -> TrafficPlan {
-    let first_id = FIRST_SIGNAL_ID;
     let length = road.length();
     let samples = (length / PROFILE_STEP_M) as usize + 1;
     let headings: Vec<f32> = (0..samples)
@@ -208,7 +207,7 @@ pub fn plan(
         road,
         &postings,
         &world,
-        first_id + world.lights.len() as u32,
+        FIRST_SIGNAL_ID + world.lights.len() as u32,
     );
     world.speed_signs = speed_signs
         .iter()
@@ -337,7 +336,7 @@ pub fn plan(
                 ],
                 heading,
                 cycle: light.cycle,
-                id: first_id + k as u32,
+                id: FIRST_SIGNAL_ID + k as u32,
             }
         })
         .collect();
@@ -422,10 +421,8 @@ fn time_onsets(
             continue;
         }
         let distance = rng.random_range(near..far);
-        let before = ExpertWorld {
-            lights: world.lights[..k].to_vec(),
-            ..world.clone()
-        };
+        let mut before = world.clone();
+        before.lights.truncate(k);
         let drive = expert::drive(profile, &before, &DriverStyle::default(), s0, true, frames);
         let light = &mut world.lights[k];
         let at = light.s - distance - EGO_FRONT_M;
