@@ -33,6 +33,9 @@ queue=(
   # first two models fine-tuned on it, with the same budget, to measure
   # what the camera adds where only it sees the decision.
   "full-seed2024-lights train_full_finetune 2024 full-seed2024-calibrated"
+  # The same fine-tune with a traffic-light head that reads the lamps
+  # (crates/model/src/light_head.rs): does reading them stop the model at red?
+  "full-seed2024-light-head train_full_lights_finetune 2024 full-seed2024-calibrated"
   "lidar-only-lights train_lidar_only_finetune 2024 lidar-only"
   "full-seed2024-lights-calibrated calibrate_reliability 2024 full-seed2024-lights"
   "camera-only train_camera_only 2024"

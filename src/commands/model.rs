@@ -149,6 +149,7 @@ fn train_step(args: &TrainStepArgs, threads: usize) -> anyhow::Result<()> {
             relative_pose: [1.0, 0.0, 0.0, 0.0, 0.0, 0.01],
             bev: (0..64 * 64).map(|c| (c % 7 == 0) as u8).collect(),
             health: [1.0, 1.0],
+            light: Some(3),
         },
         follows_previous: j > 0,
     };

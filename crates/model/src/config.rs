@@ -7,6 +7,7 @@ use crate::error::ModelError;
 use crate::fusion::{FusionConfig, SCORE_SHARPNESS};
 use crate::head::HeadConfig;
 use crate::image_branch::ImageBranchConfig;
+use crate::light_head::LightHeadConfig;
 use crate::point_branch::PointBranchConfig;
 use crate::prior::MOTIONS;
 use crate::temporal::TemporalConfig;
@@ -48,6 +49,10 @@ pub struct FusionNetConfig {
     /// ([`crate::prior::WaypointBase::AcceleratedOnGoalArc`]); None (no) in
     /// checkpoints written before this field.
     pub goal_arc_base: Option<bool>,
+    /// The traffic-light head ([`crate::light_head`]), with the camera
+    /// branch only; None in checkpoints written before it and in networks
+    /// trained without it.
+    pub light_head: Option<LightHeadConfig>,
 }
 
 /// The motions a network of `motion_history` reads.
@@ -184,6 +189,11 @@ impl FusionNetConfig {
             ("head.bev_channels", self.head.bev_channels),
         ];
         widths.extend(p.widths.iter().flatten().map(|&w| ("points.widths", w)));
+        widths.extend(
+            self.light_head
+                .as_ref()
+                .map(|l| ("light_head.channels", l.channels)),
+        );
         check_sizes(&widths, MAX_WIDTH)?;
         check_sizes(
             &[
@@ -211,6 +221,11 @@ impl FusionNetConfig {
         if !(self.camera || self.lidar) {
             return Err(ModelError::Config(
                 "at least one of camera and lidar must be on".into(),
+            ));
+        }
+        if self.light_head.is_some() && !self.camera {
+            return Err(ModelError::Config(
+                "the light head reads the camera, which is off".into(),
             ));
         }
         if p.centres.len() != p.radii_m.len()

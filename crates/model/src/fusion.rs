@@ -90,6 +90,8 @@ pub struct FusedFrame {
     pub reliability_logits: Option<Tensor<2>>,
     /// `[F, 2]` (camera, LiDAR) frame-level fusion weights.
     pub fusion_weights: Tensor<2>,
+    /// `[F, 4]` the light head's logits, where the network has one.
+    pub light_logits: Option<Tensor<2>>,
 }
 
 /// One modality's features on a set of elements (points or BEV cells).
@@ -256,6 +258,7 @@ impl CrossModalFusion {
             reliability,
             reliability_logits,
             fusion_weights,
+            light_logits: None,
         }
     }
 

@@ -21,6 +21,7 @@ pub mod fusion;
 pub mod head;
 pub mod image_branch;
 pub mod input;
+pub mod light_head;
 pub mod model;
 pub mod network;
 pub mod output;

@@ -14,6 +14,7 @@ use crate::error::ModelError;
 use crate::fusion::{BranchDims, CrossModalFusion, FusedFrame};
 use crate::head::DecisionHead;
 use crate::image_branch::{ImageBranch, ImageFeatures};
+use crate::light_head::LightHead;
 use crate::output::{NavModel, NavOutput};
 use crate::point_branch::{PointBranch, PointFeatures};
 use crate::prior::{PriorTensors, WaypointBase};
@@ -26,6 +27,7 @@ pub struct FusionNet {
     pub fusion: CrossModalFusion,
     pub temporal: Option<TemporalModule>,
     pub head: DecisionHead,
+    pub light: Option<LightHead>,
 }
 
 /// The streaming state of a [`FusionNet`] (default before the first frame).
@@ -59,6 +61,10 @@ impl FusionNetConfig {
                 WaypointBase::from_flags(self.accelerated_base, self.goal_arc_base),
                 device,
             ),
+            light: self
+                .light_head
+                .as_ref()
+                .map(|l| l.init(self.image.feature_dim, dim, device)),
         })
     }
 }
@@ -87,6 +93,7 @@ impl FusionNet {
             self.image.as_ref(),
             self.points.as_ref(),
             &self.fusion,
+            self.light.as_ref(),
             frames,
         )
     }
@@ -118,7 +125,14 @@ impl FusionNet {
         let image = self.image.clone().map(Module::no_grad);
         let points = self.points.clone().map(Module::no_grad);
         let fusion = self.fusion.clone().no_grad();
-        encode_with(image.as_ref(), points.as_ref(), &fusion, frames)
+        let light = self.light.clone().map(Module::no_grad);
+        encode_with(
+            image.as_ref(),
+            points.as_ref(),
+            &fusion,
+            light.as_ref(),
+            frames,
+        )
     }
 
     /// The global features and BEV maps of the history steps `steps` of
@@ -180,18 +194,13 @@ impl FusionNet {
         let Some(temporal) = &self.temporal else {
             let fused = self.encode(&batch.step(t - 1));
             let head = self.head.forward(
-                fused.global,
+                fused.global.clone(),
                 None,
                 batch.goal.clone(),
                 &batch.prior,
-                fused.bev,
+                fused.bev.clone(),
             );
-            return NavOutput::new(
-                head,
-                fused.reliability,
-                fused.reliability_logits,
-                fused.fusion_weights,
-            );
+            return NavOutput::of_frame(head, fused);
         };
         let window = t.min(temporal.steps);
         // History frames are encoded without gradients: the encoders learn
@@ -215,18 +224,13 @@ impl FusionNet {
         tokens.push(current_tokens.reshape([b, 1, n, d]));
         let context = temporal.forward(Tensor::cat(globals, 1), Tensor::cat(tokens, 1));
         let head = self.head.forward(
-            current.global,
+            current.global.clone(),
             Some(context),
             batch.goal.clone(),
             &batch.prior,
-            current.bev,
+            current.bev.clone(),
         );
-        NavOutput::new(
-            head,
-            current.reliability,
-            current.reliability_logits,
-            current.fusion_weights,
-        )
+        NavOutput::of_frame(head, current)
     }
 
     /// The streaming form: one new frame per sample, the last frames'
@@ -252,31 +256,40 @@ impl FusionNet {
             }
             None => (None, TemporalState::default()),
         };
-        let head = self
-            .head
-            .forward(fused.global, context, goal, prior, fused.bev);
-        (
-            NavOutput::new(
-                head,
-                fused.reliability,
-                fused.reliability_logits,
-                fused.fusion_weights,
-            ),
-            StreamState { temporal },
-        )
+        let head = self.head.forward(
+            fused.global.clone(),
+            context,
+            goal,
+            prior,
+            fused.bev.clone(),
+        );
+        (NavOutput::of_frame(head, fused), StreamState { temporal })
     }
 }
 
-/// Both branches and the fusion of `frames`.
+/// Both branches and the fusion of `frames`, and what the light head
+/// reads in them added to the fused features.
 fn encode_with(
     image: Option<&ImageBranch>,
     points: Option<&PointBranch>,
     fusion: &CrossModalFusion,
+    light: Option<&LightHead>,
     frames: &FrameTensors,
 ) -> FusedFrame {
     let image = image.map(|b| b.forward(frames.images.clone()));
     let points = points.map(|b| b.forward(frames));
-    fusion.forward(image.as_ref(), points.as_ref(), frames)
+    let fused = fusion.forward(image.as_ref(), points.as_ref(), frames);
+    match (light, image) {
+        (Some(head), Some(image)) => {
+            let reading = head.forward(&image.levels, frames.image_present.clone());
+            FusedFrame {
+                global: fused.global + reading.embedding,
+                light_logits: Some(reading.logits),
+                ..fused
+            }
+        }
+        _ => fused,
+    }
 }
 
 impl NavModel for FusionNet {

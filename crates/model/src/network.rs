@@ -14,6 +14,7 @@ use crate::batch::NavBatch;
 use crate::checkpoint;
 use crate::config::{FusionNetConfig, Variant};
 use crate::error::ModelError;
+use crate::light_head::LightHeadConfig;
 use crate::model::FusionNet;
 use crate::output::{NavModel, NavOutput};
 use crate::prior::WaypointBase;
@@ -113,6 +114,41 @@ impl Network {
                 }
             }
         })
+    }
+
+    /// The same network with a traffic-light head ([`crate::light_head`]),
+    /// freshly initialised where it had none; a network without a camera
+    /// branch, or the TransFuser-style peer, cannot have one.
+    pub fn with_light_head(self, device: &Device) -> Result<Self, ModelError> {
+        match self {
+            Network::Fusion {
+                mut model,
+                mut config,
+                variant,
+            } if config.camera => {
+                if model.light.is_none() {
+                    let head = LightHeadConfig::new();
+                    model.light =
+                        Some(head.init(config.image.feature_dim, config.fusion.dim, device));
+                    config.light_head = Some(head);
+                }
+                Ok(Network::Fusion {
+                    model,
+                    config,
+                    variant,
+                })
+            }
+            other => Err(ModelError::Config(format!(
+                "a light head reads the camera's features, and {} has no camera branch \
+                 of the fusion network",
+                other.name()
+            ))),
+        }
+    }
+
+    /// Whether the network reads the traffic lights' state with its light head.
+    pub fn has_light_head(&self) -> bool {
+        matches!(self, Network::Fusion { model, .. } if model.light.is_some())
     }
 
     pub fn info(&self) -> NetworkInfo {

@@ -4,6 +4,7 @@
 use burn::prelude::*;
 
 use crate::batch::NavBatch;
+use crate::fusion::FusedFrame;
 use crate::head::HeadOutput;
 
 #[derive(Clone, Debug)]
@@ -22,6 +23,9 @@ pub struct NavOutput {
     pub reliability_logits: Option<Tensor<2>>,
     /// `[B, 2]` (camera, LiDAR) fusion weights of frame t.
     pub fusion_weights: Tensor<2>,
+    /// `[B, 4]` over [`crate::light_head::LIGHT_CLASS_NAMES`], where the
+    /// network has a light head.
+    pub light_logits: Option<Tensor<2>>,
 }
 
 impl NavOutput {
@@ -41,6 +45,20 @@ impl NavOutput {
             reliability,
             reliability_logits,
             fusion_weights,
+            light_logits: None,
+        }
+    }
+
+    /// The head's predictions for frame t, beside what the fusion found in it.
+    pub fn of_frame(head: HeadOutput, frame: FusedFrame) -> Self {
+        Self {
+            light_logits: frame.light_logits,
+            ..Self::new(
+                head,
+                frame.reliability,
+                frame.reliability_logits,
+                frame.fusion_weights,
+            )
         }
     }
 }

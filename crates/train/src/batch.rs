@@ -10,7 +10,8 @@ use std::sync::Mutex;
 use burn::prelude::*;
 use fusenav_core::nav::{RelativePose, Waypoints, POSE_DOF, WAYPOINTS};
 use fusenav_data::{SampleData, SampleRun, SampleSet, Targets};
-use fusenav_kitti::sidecar::BevGrid;
+use fusenav_kitti::sidecar::{BevGrid, FrameRecord};
+use fusenav_model::light_head::light_class;
 use fusenav_model::prior::motion_prior;
 use fusenav_model::{ModelError, NavBatch, NavSample};
 use fusenav_points::{PreprocessConfig, RegistrationConfig};
@@ -54,6 +55,9 @@ pub struct TargetData {
     /// The known health of (camera, LiDAR): 1 unless a training corruption
     /// degraded the sensor (`fusenav_data::augment::corrupt`).
     pub health: [f32; 2],
+    /// The class of the next light ahead (`fusenav_model::light_head`),
+    /// where the data labels it (the generator's expert does, KITTI not).
+    pub light: Option<usize>,
 }
 
 /// The network input of a sample (as evaluation and the runtime prepare
@@ -90,7 +94,7 @@ pub fn prepare_run(
             input,
             targets: TargetData {
                 health: health.get(run.current_of(j)).copied().unwrap_or([1.0, 1.0]),
-                ..TargetData::new(&member.targets, &member.bev)
+                ..TargetData::new(&member.targets, &member.bev, member.tags.as_ref())
             },
             follows_previous: j > 0,
         })
@@ -99,16 +103,20 @@ pub fn prepare_run(
 
 impl TargetData {
     pub fn of(sample: &SampleData) -> Self {
-        Self::new(&sample.targets, &sample.bev)
+        Self::new(&sample.targets, &sample.bev, sample.tags.as_ref())
     }
 
-    pub fn new(t: &Targets, bev: &BevGrid) -> Self {
+    /// The targets of a frame with its BEV ground truth and its tags.
+    pub fn new(t: &Targets, bev: &BevGrid, tags: Option<&FrameRecord>) -> Self {
         Self {
             waypoints: t.waypoints,
             command: t.command.index(),
             relative_pose: t.relative_pose,
             bev: bev.cells.iter().map(|&c| c as u8).collect(),
             health: [1.0, 1.0],
+            light: tags
+                .and_then(|tags| tags.expert.as_ref())
+                .map(|expert| light_class(expert.light)),
         }
     }
 }
@@ -126,6 +134,10 @@ pub struct TargetTensors {
     pub bev: Tensor<1, Int>,
     /// `[B, 2]` (camera, LiDAR) health.
     pub health: Tensor<2>,
+    /// `[B]` the next light's class (0 where unlabelled).
+    pub light: Tensor<1, Int>,
+    /// `[B]` 1 where the light's class is labelled and the camera present.
+    pub light_mask: Tensor<1>,
 }
 
 impl TargetTensors {
@@ -143,12 +155,22 @@ impl TargetTensors {
             .collect();
         let cells = bev.len();
         let health: Vec<f32> = targets.iter().flat_map(|t| t.health).collect();
+        let light: Vec<i64> = targets
+            .iter()
+            .map(|t| t.light.unwrap_or(0) as i64)
+            .collect();
+        let light_mask: Vec<f32> = targets
+            .iter()
+            .map(|t| f32::from(t.light.is_some() && t.health[0] > 0.0))
+            .collect();
         Self {
             waypoints: Tensor::from_data(TensorData::new(waypoints, [b, WAYPOINTS, 2]), device),
             command: Tensor::from_data(TensorData::new(command, [b]), device),
             relative_pose: Tensor::from_data(TensorData::new(pose, [b, POSE_DOF]), device),
             bev: Tensor::from_data(TensorData::new(bev, [cells]), device),
             health: Tensor::from_data(TensorData::new(health, [b, 2]), device),
+            light: Tensor::from_data(TensorData::new(light, [b]), device),
+            light_mask: Tensor::from_data(TensorData::new(light_mask, [b]), device),
         }
     }
 }

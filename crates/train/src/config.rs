@@ -47,6 +47,12 @@ pub struct ModelChoice {
     /// motions' turn (`fusenav_model::FusionNetConfig::goal_arc_base`).
     #[serde(default = "default_goal_arc_base")]
     pub goal_arc_base: bool,
+    /// For `fusion` with a camera: whether the network reads the next
+    /// traffic light's state with a light head taught from the data's
+    /// labels (`fusenav_model::light_head`); one initialised from a saved
+    /// network without a head gains one.
+    #[serde(default)]
+    pub light_head: bool,
 }
 
 impl ModelChoice {
@@ -193,6 +199,10 @@ pub struct LossWeights {
     /// health (1, or lower under a training corruption): the navigation
     /// losses alone leave the scores where a degraded sensor is still present.
     pub reliability: f32,
+    /// Cross-entropy on the next light's state (none, green, amber, red),
+    /// with per-class weights, where the network has a light head.
+    pub light: f32,
+    pub light_class_weights: [f32; 4],
 }
 
 impl Default for LossWeights {
@@ -207,6 +217,10 @@ impl Default for LossWeights {
             bev: 0.5,
             bev_class_weights: [1.0, 3.0, 6.0],
             reliability: 0.5,
+            light: 0.5,
+            // Amber is the rarest (6 % of the default data's frames) and
+            // the state the expert's decision turns on.
+            light_class_weights: [1.0, 1.0, 2.0, 1.0],
         }
     }
 }

@@ -21,6 +21,10 @@ pub struct EpochLog {
     pub val_fde_m: f64,
     pub val_lp1_m: Option<f64>,
     pub val_command_accuracy: f64,
+    /// Share of the labelled validation frames whose light state the light
+    /// head reads right, where the network has one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub val_light_accuracy: Option<f64>,
     pub learning_rate: f64,
     pub samples_per_sec: f64,
     /// Share of the epoch the step waited for data.
@@ -73,14 +77,26 @@ pub fn write_curves(run_dir: &Path, history: &[EpochLog]) -> Result<(), TrainErr
         panel(
             "validation accuracy",
             "%",
-            vec![
-                series("NA", &|e| 100.0 * e.val_na),
-                series("command", &|e| 100.0 * e.val_command_accuracy),
-            ],
+            std::iter::once(series("NA", &|e| 100.0 * e.val_na))
+                .chain([series("command", &|e| 100.0 * e.val_command_accuracy)])
+                .chain(light_series(history))
+                .collect(),
         ),
     ])
     .map_err(|what| checkpoint(&path, what))?;
     fusenav_kitti::image::write_png(&path, &chart).map_err(|e| checkpoint(&path, e))
+}
+
+/// The light head's validation accuracy (%) at the epochs that have one.
+fn light_series(history: &[EpochLog]) -> Option<Series> {
+    let points: Vec<(f64, f64)> = history
+        .iter()
+        .filter_map(|e| Some((e.epoch as f64, 100.0 * e.val_light_accuracy?)))
+        .collect();
+    (!points.is_empty()).then(|| Series {
+        name: "light state".into(),
+        points,
+    })
 }
 
 /// The epochs logged in a run folder.

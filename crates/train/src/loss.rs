@@ -1,17 +1,21 @@
 //! The losses of the recipe: L1 on waypoints, cross-entropy on the command,
 //! weighted L1 on the relative pose's translation and rotation, and
-//! class-weighted cross-entropy on the BEV cells, and the divergence of the
-//! reliability scores from each sensor's known health.
+//! class-weighted cross-entropy on the BEV cells, the divergence of the
+//! reliability scores from each sensor's known health, and class-weighted
+//! cross-entropy on the next light's state where the network reads it.
 
 use burn::nn::loss::CrossEntropyLossConfig;
 use burn::prelude::*;
+use burn::tensor::activation::log_softmax;
 use fusenav_core::nav::WAYPOINT_STRIDE;
 use fusenav_model::NavOutput;
 
 use crate::batch::TargetTensors;
 use crate::config::LossWeights;
 
-pub const LOSS_PARTS: usize = 6;
+pub const LOSS_PARTS: usize = 7;
+/// The reliability part's position in [`LOSS_NAMES`].
+pub const RELIABILITY_PART: usize = 5;
 
 pub const LOSS_NAMES: [&str; LOSS_PARTS] = [
     "waypoints",
@@ -20,6 +24,7 @@ pub const LOSS_NAMES: [&str; LOSS_PARTS] = [
     "pose_rotation",
     "bev",
     "reliability",
+    "light",
 ];
 
 /// The weighted sum, and each unweighted part.
@@ -64,16 +69,56 @@ pub fn losses(output: &NavOutput, targets: &TargetTensors, weights: &LossWeights
             .abs()
             .mean(),
     };
+    let light = match &output.light_logits {
+        Some(logits) => light_cross_entropy(
+            logits.clone(),
+            targets.light.clone(),
+            targets.light_mask.clone(),
+            &weights.light_class_weights,
+        ),
+        None => Tensor::zeros([1], &device),
+    };
     let total = weighted_waypoints * weights.waypoints
         + command.clone() * weights.command
         + translation.clone() * weights.pose_translation
         + rotation.clone() * weights.pose_rotation
         + bev.clone() * weights.bev
-        + reliability.clone() * weights.reliability;
+        + reliability.clone() * weights.reliability
+        + light.clone() * weights.light;
     Losses {
         total,
-        parts: [waypoints, command, translation, rotation, bev, reliability],
+        parts: [
+            waypoints,
+            command,
+            translation,
+            rotation,
+            bev,
+            reliability,
+            light,
+        ],
     }
+}
+
+/// Cross-entropy of the light head's logits, each class weighted, averaged
+/// over the samples of `mask` by their weights (0 where none is labelled).
+///
+/// # Shapes
+/// `logits [B, C]`, `classes [B]`, `mask [B]`, `class_weights` of C -> `[1]`
+fn light_cross_entropy(
+    logits: Tensor<2>,
+    classes: Tensor<1, Int>,
+    mask: Tensor<1>,
+    class_weights: &[f32],
+) -> Tensor<1> {
+    let device = logits.device();
+    let [b, _] = logits.dims();
+    let picked = classes.reshape([b, 1]);
+    let log_p = log_softmax(logits, 1)
+        .gather(1, picked.clone())
+        .reshape([b]);
+    let weights =
+        Tensor::<1>::from_floats(class_weights, &device).select(0, picked.reshape([b])) * mask;
+    -(log_p * weights.clone()).sum() / weights.sum().clamp_min(1e-6)
 }
 
 /// The speed change above which a sample weighs no more.
@@ -184,6 +229,7 @@ mod tests {
             relative_pose: [speed * FRAME_S, 0.0, 0.0, 0.0, 0.0, 0.0],
             bev: vec![0],
             health: [1.0, 1.0],
+            light: None,
         }
     }
 
@@ -219,6 +265,42 @@ mod tests {
             (weighted - (1.5 + 2.0 * 0.5) / 3.0).abs() < 1e-5,
             "{weighted}"
         );
+    }
+
+    #[test]
+    fn the_light_loss_weighs_classes_and_skips_unlabelled_frames() {
+        let device = Device::default();
+        // Two frames read uniformly over the 4 classes, one sure of red.
+        let logits = Tensor::<2>::from_data(
+            TensorData::new(
+                vec![
+                    0.0f32, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -9.0, -9.0, -9.0, 9.0,
+                ],
+                [3, 4],
+            ),
+            &device,
+        );
+        let classes = Tensor::<1, Int>::from_data(TensorData::new(vec![2i64, 1, 3], [3]), &device);
+        let weights = [1.0, 1.0, 2.0, 1.0];
+        let loss = |mask: [f32; 3]| {
+            let mask = Tensor::<1>::from_data(TensorData::new(mask.to_vec(), [3]), &device);
+            scalar(light_cross_entropy(
+                logits.clone(),
+                classes.clone(),
+                mask,
+                &weights,
+            ))
+        };
+        let uniform = 4.0f32.ln();
+        // Amber weighs 2, green and red 1: (2 ln 4 + ln 4 + ~0) / 4.
+        let want = (2.0 * uniform + uniform) / 4.0;
+        assert!(
+            (loss([1.0, 1.0, 1.0]) - want).abs() < 1e-4,
+            "{}",
+            loss([1.0; 3])
+        );
+        assert!((loss([0.0, 1.0, 0.0]) - uniform).abs() < 1e-4);
+        assert_eq!(loss([0.0, 0.0, 0.0]), 0.0);
     }
 
     #[test]

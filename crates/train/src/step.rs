@@ -8,7 +8,7 @@ use fusenav_model::Network;
 use crate::batch::{split, Prepared, TargetTensors};
 use crate::config::{LossWeights, TrainedParameters};
 use crate::error::TrainError;
-use crate::loss::{losses, reliability_divergence, scalar, Losses, LOSS_PARTS};
+use crate::loss::{losses, reliability_divergence, scalar, Losses, LOSS_PARTS, RELIABILITY_PART};
 
 /// One optimiser step on `network`.
 pub fn optimise(
@@ -109,10 +109,11 @@ fn calibration_loss(
         .current_reliability_logits(nav)
         .ok_or_else(|| TrainError::Sample("the network has no reliability scorers".into()))?;
     let divergence = reliability_divergence(logits, targets.health.clone(), presence);
-    let zero = || divergence.zeros_like();
+    let mut parts = std::array::from_fn(|_| divergence.zeros_like());
+    parts[RELIABILITY_PART] = divergence.clone();
     Ok(Losses {
-        total: divergence.clone() * weights.reliability,
-        parts: [zero(), zero(), zero(), zero(), zero(), divergence],
+        total: divergence * weights.reliability,
+        parts,
     })
 }
 

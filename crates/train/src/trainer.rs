@@ -240,6 +240,11 @@ pub fn train(
             Some(dir) => initial_weights(dir, config, &device)?,
             None => config.model.network(&device)?,
         };
+        let network = if config.model.light_head {
+            network.with_light_head(&device)?
+        } else {
+            network
+        };
         (network, new_optimizer(config), State::default())
     };
     if recipe.trained_parameters == TrainedParameters::Reliability && !network.has_scorers() {
@@ -464,6 +469,8 @@ impl Run<'_> {
             learning_rate: recipe.learning_rate,
             ..EpochTotals::default()
         });
+        // A checkpoint written before a loss part came in sums fewer.
+        totals.sums.resize(LOSS_PARTS + 1, 0.0);
         // The epoch's data wait and time so far, a resumed run's included.
         let (waited_before, trained_before) = (totals.waited_secs, totals.train_secs);
         let account = |totals: &mut EpochTotals, waited: std::time::Duration| {
@@ -601,6 +608,7 @@ impl Run<'_> {
             val_fde_m: summary.navigation.fde_m,
             val_lp1_m: summary.lp1_m,
             val_command_accuracy: summary.navigation.command_accuracy,
+            val_light_accuracy: predictor.light_accuracy(),
             learning_rate: totals.learning_rate,
             samples_per_sec: totals.samples as f64 / train_secs,
             data_wait_share: totals.waited_secs / train_secs,

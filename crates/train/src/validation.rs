@@ -16,6 +16,9 @@ pub struct ValidationPredictor {
     weights: LossWeights,
     loss_sum: f64,
     samples: usize,
+    /// Labelled frames the light head read right, and all labelled frames.
+    light_hits: usize,
+    light_labelled: usize,
 }
 
 impl ValidationPredictor {
@@ -31,6 +34,8 @@ impl ValidationPredictor {
             weights,
             loss_sum: 0.0,
             samples: 0,
+            light_hits: 0,
+            light_labelled: 0,
         }
     }
 
@@ -44,7 +49,28 @@ impl ValidationPredictor {
         .total;
         self.loss_sum += f64::from(scalar(total)) * targets.len() as f64;
         self.samples += targets.len();
+        if let Some(logits) = &output.light_logits {
+            let read: Vec<i64> = logits
+                .clone()
+                .argmax(1)
+                .into_data()
+                .convert::<i64>()
+                .try_to_vec::<i64>()
+                .unwrap_or_default();
+            for (read, target) in read.iter().zip(targets) {
+                if let Some(class) = target.light {
+                    self.light_labelled += 1;
+                    self.light_hits += usize::from(*read == class as i64);
+                }
+            }
+        }
         decisions(output)
+    }
+
+    /// Share of the labelled frames whose light state the light head read
+    /// right; None without a head or labels.
+    pub fn light_accuracy(&self) -> Option<f64> {
+        (self.light_labelled > 0).then(|| self.light_hits as f64 / self.light_labelled as f64)
     }
 
     /// Mean loss per sample over everything predicted so far.
@@ -75,7 +101,7 @@ impl Predictor for ValidationPredictor {
         let targets: Vec<TargetData> = runs
             .iter()
             .flat_map(|run| &run.members)
-            .map(|m| TargetData::new(&m.targets, &m.bev))
+            .map(|m| TargetData::new(&m.targets, &m.bev, m.tags.as_ref()))
             .collect();
         Ok(self.scored(output, &targets))
     }

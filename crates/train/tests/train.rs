@@ -80,6 +80,10 @@ fn resumed_run_matches_an_uninterrupted_one() {
     assert!(curves.width() > 1000 && curves.height() > 300);
     let steps_per_epoch = report.history[0].steps;
     assert_eq!(steps_per_epoch, 4, "8 samples in batches of 2");
+    // The light head learns from the generator's labels and is scored.
+    let light = &report.history[0];
+    assert!(light.train_parts[6] > 0.0, "{:?}", light.train_parts);
+    assert!(light.val_light_accuracy.is_some_and(|a| (0.0..=1.0).contains(&a)));
 
     // Killed one step into the second epoch: only epoch 0 was checkpointed.
     let killed = dir.path().join("killed");

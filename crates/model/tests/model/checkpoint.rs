@@ -146,3 +146,38 @@ fn a_config_without_the_motion_fields_reads_the_prior_alone() {
         );
     }
 }
+
+/// A trained network that gains a light head (a fine-tune's start) predicts
+/// what it predicted before, reads the light's state besides, and saves and
+/// loads with its head.
+#[test]
+fn a_network_gaining_a_light_head_predicts_as_before_and_round_trips() {
+    let device = Device::flex();
+    let config = common::small_config();
+    let batch = common::batch(&config, 1, 2, &device);
+    let network = fusenav_model::Network::Fusion {
+        model: config.init(&device).unwrap(),
+        config,
+        variant: fusenav_model::Variant::Full,
+    };
+    let before = network.forward(&batch);
+    assert!(before.light_logits.is_none() && !network.has_light_head());
+    let network = network.with_light_head(&device).unwrap();
+    assert!(network.has_light_head());
+    let after = network.forward(&batch);
+    assert_eq!(common::max_abs_diff(before.waypoints, after.waypoints), 0.0);
+    let logits = after.light_logits.expect("the head's logits");
+    assert_eq!(logits.dims(), [1, fusenav_model::light_head::LIGHT_CLASSES]);
+    let dir = tempfile::tempdir().unwrap();
+    network.save(dir.path()).unwrap();
+    let loaded = fusenav_model::Network::load(dir.path(), &device).unwrap();
+    assert!(loaded.has_light_head());
+    let reloaded = loaded.forward(&batch).light_logits.unwrap();
+    assert_eq!(common::max_abs_diff(logits, reloaded), 0.0);
+    // The peer has no camera features of the fusion network to read.
+    let peer = fusenav_model::Network::Transfuser {
+        model: TransFuserConfig::new().init(&device),
+        config: TransFuserConfig::new(),
+    };
+    assert!(peer.with_light_head(&device).is_err());
+}

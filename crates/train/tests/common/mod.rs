@@ -38,6 +38,7 @@ pub fn tiny_config(root: &Path) -> TrainConfig {
             motion_history: fusenav_model::prior::MOTIONS,
             accelerated_base: true,
             goal_arc_base: true,
+            light_head: true,
         },
         dataset: DatasetConfig {
             root: root.to_path_buf(),
