@@ -30,6 +30,11 @@ const SUBSTEPS: usize = 4;
 pub const VEHICLE_LENGTH_M: f32 = 4.3;
 /// From the ego's arc length (its Velodyne) to its front bumper.
 pub const EGO_FRONT_M: f32 = 2.7;
+/// Going on at amber, the expert plans to reach the line this long before
+/// red: a frame, and the lag of a controller that follows its plan
+/// (closed loop, `fusenav drive --model expert` crossed 0.3 s into red
+/// without it).
+const AMBER_CLEAR_MARGIN_S: f32 = 0.5;
 /// From a crossing's centre line to its stop line.
 pub const CROSSING_STOP_M: f32 = 3.5;
 /// Half the length of a zebra crossing along the road.
@@ -302,10 +307,12 @@ impl ExpertWorld {
                 LightState::Red => mover.passing_amber != Some(light.s),
                 LightState::Amber => {
                     // It goes on only where it can neither stop comfortably
-                    // nor fail to clear the line before red at its speed
-                    // (else it brakes harder: a stop line is not run).
+                    // nor fail to clear the line before red at its speed,
+                    // with a margin (else it brakes harder: a stop line is
+                    // not run).
                     let can_stop = mover.v * mover.v <= 2.0 * style.comfort_decel * gap;
-                    let can_clear = gap <= mover.v * (light.cycle.amber_s - age);
+                    let can_clear =
+                        gap <= mover.v * (light.cycle.amber_s - age - AMBER_CLEAR_MARGIN_S);
                     if !can_stop && can_clear && mover.passing_amber.is_none() {
                         mover.passing_amber = Some(light.s);
                     }
@@ -821,6 +828,46 @@ mod tests {
                 "gap {gap}: crossed at {crossed:?}"
             );
         }
+    }
+
+    /// The dilemma zone: where the light turns amber too near to stop
+    /// comfortably and too far to clear the line before red, the expert
+    /// brakes as hard as it must (up to its maximum deceleration) and stops
+    /// before the line; only where even that cannot stop it does it go on.
+    #[test]
+    fn at_amber_it_never_crosses_on_red_where_it_could_stop() {
+        let style = DriverStyle::default();
+        let cycle = LightCycle {
+            green_s: 40.0,
+            amber_s: 3.0,
+            red_s: 20.0,
+            offset_s: 38.0,
+        };
+        let mut runs = Vec::new();
+        for speed in [8.0f32, 11.1, 13.9] {
+            let profile = straight(1000.0, speed);
+            let front_at_onset = EGO_FRONT_M + speed * 2.0;
+            for gap in (4..=60).map(|g| g as f32) {
+                let line = front_at_onset + gap;
+                let world = ExpertWorld {
+                    lights: vec![TrafficLight { s: line, cycle }],
+                    ..ExpertWorld::default()
+                };
+                let drive = drive(&profile, &world, &style, 0.0, true, 120);
+                let crossed = drive.s.iter().position(|s| s + EGO_FRONT_M > line);
+                let Some(k) = crossed else { continue };
+                let t = k as f32 * FRAME_DT_S;
+                let stoppable = speed * speed <= 2.0 * style.max_decel * gap;
+                if cycle.state(t) == LightState::Red && stoppable {
+                    let v = (drive.s[k] - drive.s[k - 1]) / FRAME_DT_S;
+                    runs.push(format!(
+                        "{speed} m/s, {gap} m: {:.1} s into red at {v:.1} m/s",
+                        t - 5.0
+                    ));
+                }
+            }
+        }
+        assert!(runs.is_empty(), "{runs:#?}");
     }
 
     #[test]

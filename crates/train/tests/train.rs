@@ -83,7 +83,9 @@ fn resumed_run_matches_an_uninterrupted_one() {
     // The light head learns from the generator's labels and is scored.
     let light = &report.history[0];
     assert!(light.train_parts[6] > 0.0, "{:?}", light.train_parts);
-    assert!(light.val_light_accuracy.is_some_and(|a| (0.0..=1.0).contains(&a)));
+    assert!(light
+        .val_light_accuracy
+        .is_some_and(|a| (0.0..=1.0).contains(&a)));
 
     // Killed one step into the second epoch: only epoch 0 was checkpointed.
     let killed = dir.path().join("killed");
