@@ -9,11 +9,12 @@
 //! and LAV teach theirs, and adds what it found to the frame's fused
 //! features that the temporal module and the decision head read.
 
-use burn::nn::conv::{Conv2d, Conv2dConfig};
-use burn::nn::{Initializer, Linear, LinearConfig, PaddingConfig2d};
+use burn::nn::{Initializer, Linear, LinearConfig};
 use burn::prelude::*;
 use burn::tensor::activation::relu;
 use fusenav_kitti::sidecar::LightState;
+
+use crate::blocks::{ConvNorm, ConvNormConfig};
 
 /// The classes of the head, in the order of their index: no light within
 /// [`LIGHT_RANGE_M`], then the next light's state.
@@ -48,7 +49,10 @@ pub struct LightHeadConfig {
 
 #[derive(Module, Debug)]
 pub struct LightHead {
-    detect: Conv2d,
+    /// Batch-normed: the max over a thousand positions of unnormalised
+    /// level features grew the logits until the loss stood at 3-4 nats,
+    /// above a uniform guess's 1.4 (a fine-tune of 300 steps).
+    detect: ConvNorm,
     classify: Linear,
     /// Into the fused features; zero at first, so that a trained network
     /// that gains the head predicts as before until it learns to use it.
@@ -68,9 +72,7 @@ impl LightHeadConfig {
     /// `image_dim`: width of the image levels; `fused_dim`: of the fused features.
     pub fn init(&self, image_dim: usize, fused_dim: usize, device: &Device) -> LightHead {
         LightHead {
-            detect: Conv2dConfig::new([image_dim, self.channels], [3, 3])
-                .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
-                .init(device),
+            detect: ConvNormConfig::new(image_dim, self.channels).init(device),
             classify: LinearConfig::new(self.channels, LIGHT_CLASSES).init(device),
             embed: LinearConfig::new(self.channels, fused_dim)
                 .with_initializer(Initializer::Zeros)
