@@ -64,7 +64,8 @@ pub struct LightHead {
 pub struct LightReading {
     /// `[F, 4]` over [`LIGHT_CLASS_NAMES`].
     pub logits: Tensor<2>,
-    /// `[F, D]` to add to the fused features (0 where the camera is absent).
+    /// `[F, D]` to add to the fused features, scaled by the camera's
+    /// reliability score (0 where it is absent).
     pub embedding: Tensor<2>,
 }
 
@@ -82,17 +83,22 @@ impl LightHeadConfig {
 }
 
 impl LightHead {
+    /// What the head reads counts as much as the camera is trusted, as
+    /// everything else the camera gives the fusion: added whole, a reading
+    /// of a darkened or noisy image would bypass the reliability weighting
+    /// (docs/network.md, "The traffic-light head").
+    ///
     /// # Shapes
-    /// `levels` of the image branch (`[F, D, h, w]` each), `camera_present [F]`
+    /// `levels` of the image branch (`[F, D, h, w]` each), `camera_score [F]`
     /// -> [`LightReading`] of `F`
-    pub fn forward(&self, levels: &[Tensor<4>], camera_present: Tensor<1>) -> LightReading {
+    pub fn forward(&self, levels: &[Tensor<4>], camera_score: Tensor<1>) -> LightReading {
         let level = levels[LIGHT_LEVEL.min(levels.len() - 1)].clone();
         let detected = relu(self.detect.forward(level)); // [F, C, h, w]
         let [f, c, h, w] = detected.dims();
         let pooled = detected.reshape([f, c, h * w]).max_dim(2).reshape([f, c]);
         LightReading {
             logits: self.classify.forward(pooled.clone()),
-            embedding: self.embed.forward(pooled) * camera_present.unsqueeze_dim(1),
+            embedding: self.embed.forward(pooled) * camera_score.unsqueeze_dim(1),
         }
     }
 }

@@ -281,7 +281,9 @@ fn encode_with(
     let fused = fusion.forward(image.as_ref(), points.as_ref(), frames);
     match (light, image) {
         (Some(head), Some(image)) => {
-            let reading = head.forward(&image.levels, frames.image_present.clone());
+            let [f, _] = fused.reliability.dims();
+            let camera_score = fused.reliability.clone().slice([0..f, 0..1]).reshape([f]);
+            let reading = head.forward(&image.levels, camera_score);
             FusedFrame {
                 global: fused.global + reading.embedding,
                 light_logits: Some(reading.logits),
