@@ -9,12 +9,11 @@
 //! and LAV teach theirs, and adds what it found to the frame's fused
 //! features that the temporal module and the decision head read.
 
-use burn::nn::{Initializer, Linear, LinearConfig};
+use burn::nn::conv::{Conv2d, Conv2dConfig};
+use burn::nn::{Initializer, Linear, LinearConfig, PaddingConfig2d};
 use burn::prelude::*;
-use burn::tensor::activation::relu;
+use burn::tensor::activation::sigmoid;
 use fusenav_kitti::sidecar::LightState;
-
-use crate::blocks::{ConvNorm, ConvNormConfig};
 
 /// The classes of the head, in the order of their index: no light within
 /// [`LIGHT_RANGE_M`], then the next light's state.
@@ -49,10 +48,12 @@ pub struct LightHeadConfig {
 
 #[derive(Module, Debug)]
 pub struct LightHead {
-    /// Batch-normed: the max over a thousand positions of unnormalised
-    /// level features grew the logits until the loss stood at 3-4 nats,
-    /// above a uniform guess's 1.4 (a fine-tune of 300 steps).
-    detect: ConvNorm,
+    /// Each channel's probability that what it detects is at a position:
+    /// its max over the image is bounded, so that neither the level's
+    /// scale nor the statistics of a training batch move the reading (a
+    /// batch-normed detector's max did, and a fine-tune's training
+    /// waypoint loss tripled while its validation's did not).
+    detect: Conv2d,
     classify: Linear,
     /// Into the fused features; zero at first, so that a trained network
     /// that gains the head predicts as before until it learns to use it.
@@ -73,7 +74,9 @@ impl LightHeadConfig {
     /// `image_dim`: width of the image levels; `fused_dim`: of the fused features.
     pub fn init(&self, image_dim: usize, fused_dim: usize, device: &Device) -> LightHead {
         LightHead {
-            detect: ConvNormConfig::new(image_dim, self.channels).init(device),
+            detect: Conv2dConfig::new([image_dim, self.channels], [3, 3])
+                .with_padding(PaddingConfig2d::Explicit(1, 1, 1, 1))
+                .init(device),
             classify: LinearConfig::new(self.channels, LIGHT_CLASSES).init(device),
             embed: LinearConfig::new(self.channels, fused_dim)
                 .with_initializer(Initializer::Zeros)
@@ -93,7 +96,7 @@ impl LightHead {
     /// -> [`LightReading`] of `F`
     pub fn forward(&self, levels: &[Tensor<4>], camera_score: Tensor<1>) -> LightReading {
         let level = levels[LIGHT_LEVEL.min(levels.len() - 1)].clone();
-        let detected = relu(self.detect.forward(level)); // [F, C, h, w]
+        let detected = sigmoid(self.detect.forward(level)); // [F, C, h, w]
         let [f, c, h, w] = detected.dims();
         let pooled = detected.reshape([f, c, h * w]).max_dim(2).reshape([f, c]);
         LightReading {
