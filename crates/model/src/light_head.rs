@@ -51,8 +51,8 @@ pub struct LightHead {
     /// Each channel's probability that what it detects is at a position:
     /// its max over the image is bounded, so that neither the level's
     /// scale nor the statistics of a training batch move the reading (a
-    /// batch-normed detector's max did, and a fine-tune's training
-    /// waypoint loss tripled while its validation's did not).
+    /// batch-normed detector's max moved with them, and broke the equality
+    /// of a batch's gradients split over devices).
     detect: Conv2d,
     classify: Linear,
     /// Into the fused features; zero at first, so that a trained network
