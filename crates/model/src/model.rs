@@ -61,11 +61,15 @@ impl FusionNetConfig {
                 WaypointBase::from_flags(self.accelerated_base, self.goal_arc_base),
                 device,
             ),
-            light: self
-                .light_head
-                .as_ref()
-                .map(|l| l.init(self.image.feature_dim, dim, device)),
+            light: self.init_light_head(device),
         })
+    }
+
+    /// The light head of [`FusionNetConfig::light_head`], if it has one.
+    pub fn init_light_head(&self, device: &Device) -> Option<LightHead> {
+        self.light_head
+            .as_ref()
+            .map(|l| l.init(self.image.feature_dim, self.fusion.dim, device))
     }
 }
 

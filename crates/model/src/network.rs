@@ -127,10 +127,8 @@ impl Network {
                 variant,
             } if config.camera => {
                 if model.light.is_none() {
-                    let head = LightHeadConfig::new();
-                    model.light =
-                        Some(head.init(config.image.feature_dim, config.fusion.dim, device));
-                    config.light_head = Some(head);
+                    config.light_head = Some(LightHeadConfig::new());
+                    model.light = config.init_light_head(device);
                 }
                 Ok(Network::Fusion {
                     model,

@@ -792,32 +792,43 @@ mod tests {
             .all(|r| r.reason != DriveReason::Curve));
     }
 
+    /// Amber from 2 s to 5 s, then red for 20 s.
+    const AMBER_AT_2_S: LightCycle = LightCycle {
+        green_s: 40.0,
+        amber_s: 3.0,
+        red_s: 20.0,
+        offset_s: 38.0,
+    };
+
+    /// The expert rolling at `speed` on a straight road towards a light
+    /// of [`AMBER_AT_2_S`] that turns amber with its front `gap` from the
+    /// line: the drive, and the frame its front crosses the line, if it does.
+    fn drive_into_amber(speed: f32, gap: f32) -> (ExpertDrive, Option<usize>) {
+        let line = EGO_FRONT_M + speed * 2.0 + gap;
+        let world = ExpertWorld {
+            lights: vec![TrafficLight {
+                s: line,
+                cycle: AMBER_AT_2_S,
+            }],
+            ..ExpertWorld::default()
+        };
+        let profile = straight(1000.0, speed);
+        let drive = drive(&profile, &world, &DriverStyle::default(), 0.0, true, 120);
+        let crossed = drive.s.iter().position(|s| s + EGO_FRONT_M > line);
+        (drive, crossed)
+    }
+
     #[test]
     fn at_amber_it_goes_on_only_where_it_clears_the_line_before_red() {
-        let style = DriverStyle::default();
-        let profile = straight(1000.0, 13.9);
-        // Amber from 2 s to 5 s; the ego rolls at 13.9 m/s.
-        let cycle = LightCycle {
-            green_s: 40.0,
-            amber_s: 3.0,
-            red_s: 20.0,
-            offset_s: 38.0,
-        };
-        let front_at_onset = EGO_FRONT_M + 13.9 * 2.0;
-        // 30 m: too near to stop comfortably, 2.2 s to the line. 45 m: too
-        // near to stop comfortably and 3.2 s to the line, so it brakes harder.
+        // At 13.9 m/s. 30 m: too near to stop comfortably, 2.2 s to the
+        // line. 45 m: too near to stop comfortably and 3.2 s to the line,
+        // so it brakes harder.
         for (gap, goes_on) in [(30.0, true), (45.0, false)] {
-            let line = front_at_onset + gap;
-            let world = ExpertWorld {
-                lights: vec![TrafficLight { s: line, cycle }],
-                ..ExpertWorld::default()
-            };
-            let drive = drive(&profile, &world, &style, 0.0, true, 120);
-            let crossed = drive.s.iter().position(|s| s + EGO_FRONT_M > line);
+            let (_, crossed) = drive_into_amber(13.9, gap);
             if let Some(k) = crossed {
                 let t = k as f32 * FRAME_DT_S;
                 assert_ne!(
-                    cycle.state(t),
+                    AMBER_AT_2_S.state(t),
                     LightState::Red,
                     "gap {gap}: crossed at {t} s"
                 );
@@ -836,29 +847,15 @@ mod tests {
     /// before the line; only where even that cannot stop it does it go on.
     #[test]
     fn at_amber_it_never_crosses_on_red_where_it_could_stop() {
-        let style = DriverStyle::default();
-        let cycle = LightCycle {
-            green_s: 40.0,
-            amber_s: 3.0,
-            red_s: 20.0,
-            offset_s: 38.0,
-        };
+        let max_decel = DriverStyle::default().max_decel;
         let mut runs = Vec::new();
         for speed in [8.0f32, 11.1, 13.9] {
-            let profile = straight(1000.0, speed);
-            let front_at_onset = EGO_FRONT_M + speed * 2.0;
             for gap in (4..=60).map(|g| g as f32) {
-                let line = front_at_onset + gap;
-                let world = ExpertWorld {
-                    lights: vec![TrafficLight { s: line, cycle }],
-                    ..ExpertWorld::default()
-                };
-                let drive = drive(&profile, &world, &style, 0.0, true, 120);
-                let crossed = drive.s.iter().position(|s| s + EGO_FRONT_M > line);
+                let (drive, crossed) = drive_into_amber(speed, gap);
                 let Some(k) = crossed else { continue };
                 let t = k as f32 * FRAME_DT_S;
-                let stoppable = speed * speed <= 2.0 * style.max_decel * gap;
-                if cycle.state(t) == LightState::Red && stoppable {
+                let stoppable = speed * speed <= 2.0 * max_decel * gap;
+                if AMBER_AT_2_S.state(t) == LightState::Red && stoppable {
                     let v = (drive.s[k] - drive.s[k - 1]) / FRAME_DT_S;
                     runs.push(format!(
                         "{speed} m/s, {gap} m: {:.1} s into red at {v:.1} m/s",
@@ -878,12 +875,7 @@ mod tests {
             lights: vec![TrafficLight {
                 s: 150.0,
                 // Red from 5 s to 25 s.
-                cycle: LightCycle {
-                    green_s: 40.0,
-                    amber_s: 3.0,
-                    red_s: 20.0,
-                    offset_s: 38.0,
-                },
+                cycle: AMBER_AT_2_S,
             }],
             ..ExpertWorld::default()
         };

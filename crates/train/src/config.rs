@@ -202,7 +202,7 @@ pub struct LossWeights {
     /// Cross-entropy on the next light's state (none, green, amber, red),
     /// with per-class weights, where the network has a light head.
     pub light: f32,
-    pub light_class_weights: [f32; 4],
+    pub light_class_weights: [f32; fusenav_model::light_head::LIGHT_CLASSES],
 }
 
 impl Default for LossWeights {
